@@ -1,0 +1,133 @@
+"""`maskdp/<domain>-<task>-v0`: a dm-control task as a Gymnasium env, built on shimmy.
+
+The observation is one float32 vector in dm-control's own spec order (the order of
+`flat_observation=True`, which ExoRL and MaskDP data use), not gymnasium's sorted-Dict
+order.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.tasks import load_dm_env, task_spec
+
+RESET_OPTIONS = ("physics",)
+
+
+def check_array(name: str, value: Any, shape: tuple[int, ...], what: str = "") -> np.ndarray:
+    """Return `value` as float64, or raise a ValueError saying which shape was expected."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be numeric array of shape {shape}{what}; got {type(value).__name__}") from err
+    if arr.shape != shape:
+        raise ValueError(f"{name} has shape {arr.shape}; expected {shape}{what}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} contains NaN or inf; expected finite values")
+    return arr
+
+
+def check_options(options: dict | None, allowed: tuple[str, ...]) -> dict:
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"reset options must be a dict with keys among {list(allowed)}; got {type(options).__name__}")
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; expected keys among {list(allowed)}")
+    return options
+
+
+class DMControlEnv(gym.Env):
+    """A dm-control task with a flat float32 observation and physics-state resets.
+
+    reset options:
+        physics: a stored physics state (`info["physics"]` of an earlier step, or the
+            `physics` array of an episode file) to start from instead of a random start.
+
+    info keys (reset and step):
+        physics: float64 copy of the current physics state (qpos, qvel, act).
+        discount: dm-control's discount of the step (1.0 in these tasks).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
+
+    def __init__(self, domain: str, task: str, render_mode: str | None = None,
+                 render_width: int = 320, render_height: int = 240, camera_id: int = 0):
+        from shimmy.dm_control_compatibility import DmControlCompatibilityV0
+
+        self.spec_info = task_spec(domain, task)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r} is not supported; expected None or 'rgb_array'")
+        self._dm = load_dm_env(domain, task)
+        self._shimmy = DmControlCompatibilityV0(
+            self._dm, render_mode=render_mode,
+            render_kwargs={"width": render_width, "height": render_height, "camera_id": camera_id})
+        self._keys = list(self._dm.observation_spec().keys())  # dm-control spec order
+        self.render_mode = render_mode
+        # shimmy writes control_timestep*1000 here; the right figure is steps per second.
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self._dm.control_timestep()}
+        d = self.spec_info
+        self.observation_space = spaces.Box(-np.inf, np.inf, (d.obs_dim,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (d.action_dim,), np.float32)
+
+    @property
+    def physics(self):
+        """The dm-control Physics object (read it; don't step it behind the env's back)."""
+        return self._dm.physics
+
+    @property
+    def dt(self) -> float:
+        return self._dm.control_timestep()
+
+    def _flatten(self, obs: dict) -> np.ndarray:
+        return np.concatenate([np.asarray(obs[k], dtype=np.float64).ravel() for k in self._keys]).astype(np.float32)
+
+    def _info(self, discount: float = 1.0) -> dict:
+        return {"physics": self._dm.physics.get_state().copy(), "discount": float(discount)}
+
+    def get_physics_state(self) -> np.ndarray:
+        return self._dm.physics.get_state().copy()
+
+    def set_physics_state(self, state) -> np.ndarray:
+        """Restore a stored physics state; returns the observation the simulator gives there."""
+        state = check_array("physics state", state, (self.spec_info.physics_dim,),
+                            f" for {self.spec_info.name} (qpos, qvel, act)")
+        physics = self._dm.physics
+        with physics.reset_context():
+            physics.set_state(state)
+            # Controls and the solver's warm start are not part of the state; clearing them
+            # makes the restored observation (force/acceleration sensors included) independent
+            # of whatever ran before.
+            physics.data.ctrl[:] = 0.0
+            physics.data.qacc_warmstart[:] = 0.0
+        return self._flatten(self._dm.task.get_observation(physics))
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        options = check_options(options, RESET_OPTIONS)
+        super().reset(seed=seed)
+        if seed is not None:
+            self._dm.task.random.seed(seed)
+        obs, _ = self._shimmy.reset()
+        obs = self._flatten(obs)
+        if options.get("physics") is not None:
+            obs = self.set_physics_state(options["physics"])
+        return obs, self._info()
+
+    def step(self, action):
+        action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
+        obs, reward, terminated, truncated, info = self._shimmy.step(np.clip(action, -1.0, 1.0))
+        return (self._flatten(obs), float(reward), bool(terminated), bool(truncated),
+                self._info(info.get("timestep.discount", 1.0)))
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        return self._shimmy.render()
+
+    def close(self):
+        self._shimmy.close()

@@ -1,0 +1,27 @@
+"""Registration of the `maskdp/...` ids with Gymnasium."""
+from __future__ import annotations
+
+import gymnasium as gym
+
+from envs.tasks import all_tasks
+
+KINDS = {
+    "": "envs.base:DMControlEnv",
+    "-goal": "envs.goal:GoalReachingEnv",
+    "-multigoal": "envs.multigoal:MultiGoalEnv",
+    "-prompt": "envs.prompt:PromptEnv",
+}
+# Step limits are enforced by the envs themselves (truncation), so no TimeLimit wrapper.
+
+
+def env_ids() -> list[str]:
+    return [f"maskdp/{d}-{t}{k}-v0" for d, t in all_tasks() for k in KINDS]
+
+
+def register_all() -> None:
+    for domain, task in all_tasks():
+        for kind, entry_point in KINDS.items():
+            env_id = f"maskdp/{domain}-{task}{kind}-v0"
+            if env_id not in gym.registry:
+                gym.register(env_id, entry_point=entry_point, kwargs={"domain": domain, "task": task},
+                             disable_env_checker=False)

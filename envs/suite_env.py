@@ -1,0 +1,103 @@
+"""Shared machinery of the goal, multigoal and prompt envs: an inner task env, a suite,
+and the choice of suite entry at reset."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from envs.base import DMControlEnv, check_array, check_options
+from envs.suite import resolve_suite
+
+
+class SuiteEnv(gym.Env):
+    """Base class. Subclasses set `kind`, `explicit_keys` and implement `_start(entry)`.
+
+    reset(seed=s) picks suite entry `np_random.integers(len(suite))`, so the same seed gives
+    the same entry; `options={"index": i}` picks entry i; `options` holding all of
+    `explicit_keys` (and "physics") describes an entry directly.
+    """
+
+    kind = ""
+    explicit_keys: tuple[str, ...] = ()
+
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, **render_kwargs):
+        self.task_env = DMControlEnv(domain, task, render_mode=render_mode, **render_kwargs)
+        self.spec_info = self.task_env.spec_info
+        self.suite = resolve_suite(suite, domain, task, self.kind)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_modes": ["rgb_array"], "render_fps": self.task_env.metadata["render_fps"]}
+        self.action_space = self.task_env.action_space
+        self._render_kwargs = render_kwargs
+        self._goal_renderer: DMControlEnv | None = None
+
+    # -- entry choice
+    def _choose(self, options: dict | None) -> tuple[dict, int | None]:
+        allowed = ("index", "physics") + self.explicit_keys
+        options = check_options(options, allowed)
+        explicit = [k for k in ("physics",) + self.explicit_keys if k in options]
+        if "index" in options and explicit:
+            raise ValueError(f"reset options: give either 'index' or {['physics', *self.explicit_keys]}, not both")
+        if explicit:
+            missing = [k for k in ("physics",) + self.explicit_keys if k not in options]
+            if missing:
+                raise ValueError(f"reset options describe an entry explicitly but lack {missing}; "
+                                 f"expected all of {['physics', *self.explicit_keys]}")
+            return self._explicit_entry(options), None
+        if "index" in options:
+            index = options["index"]
+            if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+                raise ValueError(f"reset option 'index' must be an int in [0, {len(self.suite)}); got {index!r}")
+        else:
+            index = int(self.np_random.integers(len(self.suite)))
+        return self.suite.entry(index), int(index)
+
+    def _explicit_entry(self, options: dict) -> dict:
+        raise NotImplementedError
+
+    def _check_budget(self, name: str, value, shape=()) -> np.ndarray:
+        arr = np.asarray(value)
+        if arr.shape != shape or not np.issubdtype(arr.dtype, np.integer) or np.any(arr < 1):
+            raise ValueError(f"reset option {name!r} must be positive int(s) of shape {shape}; got {value!r}")
+        return arr.astype(np.int64)
+
+    def _restore(self, entry: dict) -> np.ndarray:
+        """Reset the simulator to the entry's start state; returns the simulator's own observation."""
+        physics = check_array("physics", entry["start_physics"], (self.spec_info.physics_dim,),
+                              f" for {self.spec_info.name}")
+        obs, _ = self.task_env.reset(options={"physics": physics})
+        return obs
+
+    # -- rendering
+    def _render_goal(self, goal_physics) -> np.ndarray:
+        """Render a goal state in a separate simulator, so the rollout's physics is never touched."""
+        if self._goal_renderer is None:
+            self._goal_renderer = DMControlEnv(self.spec_info.domain, self.spec_info.task,
+                                               render_mode="rgb_array", **self._render_kwargs)
+            self._goal_renderer.reset(seed=0)
+        self._goal_renderer.set_physics_state(goal_physics)
+        return self._goal_renderer.render()
+
+    def render(self):
+        """The current frame; where the current goal's physics is known, the goal frame beside it."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        frame = self.task_env.render()
+        goal_physics = self._current_goal_physics()
+        if goal_physics is None:
+            return frame
+        goal = self._render_goal(goal_physics)
+        return np.concatenate([frame, (0.5 * goal + 0.5 * 255).astype(np.uint8)], axis=1)
+
+    def _current_goal_physics(self):
+        return None
+
+    def close(self):
+        self.task_env.close()
+        if self._goal_renderer is not None:
+            self._goal_renderer.close()
+
+
+def l2(a, b) -> np.ndarray:
+    """L2 distance over the last axis; works on single vectors and batches."""
+    return np.linalg.norm(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64), axis=-1)

@@ -1,0 +1,91 @@
+"""The seven dm-control tasks of MaskDP and how to build them.
+
+`cheetah run_backward` is not part of dm-control: as in the MaskDP authors' code it is
+the cheetah run reward with the speed sign flipped. Both cheetah tasks use a ground
+plane of twice the stock length (centred on the origin) so that long runs in either
+direction stay on the rendered floor; MuJoCo planes collide as infinite planes, so the
+dynamics are the stock ones.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+TASKS: dict[str, tuple[str, ...]] = {
+    "walker": ("stand", "walk", "run"),
+    "cheetah": ("run", "run_backward"),
+    "quadruped": ("walk", "run"),
+}
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Measured sizes of one task (see shared REFERENCE.md)."""
+
+    domain: str
+    task: str
+    obs_dim: int
+    action_dim: int
+    physics_dim: int
+    control_timestep: float
+
+    @property
+    def name(self) -> str:
+        return f"{self.domain}-{self.task}"
+
+
+_SIZES = {"walker": (24, 6, 18, 0.025), "cheetah": (17, 6, 18, 0.01), "quadruped": (78, 12, 57, 0.02)}
+
+
+def check_task(domain: str, task: str) -> None:
+    """Raise a ValueError naming what is available if (domain, task) is not one of ours."""
+    if domain not in TASKS:
+        raise ValueError(f"unknown domain {domain!r}: expected one of {sorted(TASKS)}")
+    if task not in TASKS[domain]:
+        raise ValueError(f"unknown task {task!r} for domain {domain!r}: expected one of {list(TASKS[domain])}")
+
+
+def task_spec(domain: str, task: str) -> TaskSpec:
+    check_task(domain, task)
+    return TaskSpec(domain, task, *_SIZES[domain])
+
+
+def all_tasks() -> list[tuple[str, str]]:
+    return [(d, t) for d, ts in TASKS.items() for t in ts]
+
+
+def _cheetah_env(task: str, random, environment_kwargs):
+    from dm_control.rl import control
+    from dm_control.suite import cheetah
+    from dm_control.utils import rewards
+
+    xml, assets = cheetah.get_model_and_assets()
+    xml = xml.decode() if isinstance(xml, bytes) else xml
+    stock = 'pos="98 0 0" size="100 .8 .5"'
+    if stock not in xml:  # pragma: no cover - guards against a changed dm-control asset
+        raise RuntimeError("dm-control's cheetah.xml changed; cannot lengthen the ground plane")
+    xml = xml.replace(stock, 'pos="0 0 0" size="200 .8 .5"')
+    physics = cheetah.Physics.from_xml_string(xml, assets)
+
+    class CheetahBackward(cheetah.Cheetah):
+        """Cheetah run, rewarded for speed in the -x direction."""
+
+        def get_reward(self, physics):
+            return rewards.tolerance(-physics.speed(), bounds=(cheetah._RUN_SPEED, float("inf")),
+                                     margin=cheetah._RUN_SPEED, value_at_margin=0, sigmoid="linear")
+
+    task_cls = CheetahBackward if task == "run_backward" else cheetah.Cheetah
+    return control.Environment(physics, task_cls(random=random), time_limit=cheetah._DEFAULT_TIME_LIMIT,
+                               **(environment_kwargs or {}))
+
+
+def load_dm_env(domain: str, task: str, seed: int | None = None, environment_kwargs: dict | None = None):
+    """Build the dm-control environment for one of our tasks (action repeat 1, 1000 steps)."""
+    check_task(domain, task)
+    random = np.random.RandomState(seed)
+    if domain == "cheetah":
+        return _cheetah_env(task, random, environment_kwargs)
+    from dm_control import suite
+
+    return suite.load(domain, task, task_kwargs={"random": random}, environment_kwargs=environment_kwargs)

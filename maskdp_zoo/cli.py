@@ -1,0 +1,36 @@
+"""The `maskdp-zoo` command line. Each subcommand lives in `maskdp_zoo/commands/<name>.py`
+and defines `add_arguments(parser)` and `run(args) -> int`; its module docstring is its help."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "demo": "maskdp_zoo.commands.demo",
+    "collect": "maskdp_zoo.commands.collect",
+    "suites": "maskdp_zoo.commands.suites",
+    "train-expert": "maskdp_zoo.commands.train_expert",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, module_name in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        doc = (module.__doc__ or "").strip()
+        p = sub.add_parser(name, help=doc.splitlines()[0] if doc else None, description=doc,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args._run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of the `maskdp-zoo` CLI, one module each."""

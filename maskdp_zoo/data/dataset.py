@@ -1,0 +1,93 @@
+"""An in-memory trajectory dataset that samples training windows.
+
+A window of T steps pairs each state with the action taken in it (ExoRL indexing):
+    states  = observation[i-1 : i-1+T]     # [T, D]
+    actions = action[i : i+T]              # [T, A]
+for i in 1 .. L-T+1. Several directories (a domain's tasks) concatenate into one dataset.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from maskdp_zoo.data.episodes import read_episodes
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Per-dimension mean and std (std floored so constant dimensions don't blow up)."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @classmethod
+    def of(cls, x: np.ndarray, floor: float = 1e-3) -> "Stats":
+        x = x.reshape(-1, x.shape[-1]).astype(np.float64)
+        return cls(x.mean(0).astype(np.float32), np.maximum(x.std(0), floor).astype(np.float32))
+
+
+class TrajectoryDataset:
+    """Episodes of one domain held as arrays: `states[e]` [L+1, D], `actions[e]` [L+1, A]."""
+
+    def __init__(self, episodes: Sequence[dict], task_ids: Sequence[int] | None = None,
+                 task_names: Sequence[str] = ("task",)):
+        if not episodes:
+            raise ValueError("a TrajectoryDataset needs at least one episode")
+        self.states = [np.asarray(ep["observation"], np.float32) for ep in episodes]
+        self.actions = [np.asarray(ep["action"], np.float32) for ep in episodes]
+        self.rewards = [np.asarray(ep["reward"], np.float32).reshape(-1) for ep in episodes]
+        dims = {(s.shape[1], a.shape[1]) for s, a in zip(self.states, self.actions)}
+        if len(dims) != 1:
+            raise ValueError(f"episodes mix observation/action sizes {sorted(dims)}; a dataset holds one domain")
+        (self.obs_dim, self.action_dim), = dims
+        self.task_ids = np.zeros(len(episodes), np.int64) if task_ids is None else np.asarray(task_ids, np.int64)
+        self.task_names = list(task_names)
+        self.lengths = np.array([len(s) - 1 for s in self.states])  # steps per episode
+
+    @classmethod
+    def from_directories(cls, directories: Sequence[str | os.PathLike] | str | os.PathLike,
+                         limit: int | None = None) -> "TrajectoryDataset":
+        """Load one directory, or several (e.g. a domain's tasks) concatenated for multi-task training."""
+        if isinstance(directories, (str, os.PathLike)):
+            directories = [directories]
+        episodes, ids = [], []
+        for i, d in enumerate(directories):
+            eps = read_episodes(d, limit=limit)
+            episodes += eps
+            ids += [i] * len(eps)
+        return cls(episodes, ids, [Path(d).name for d in directories])
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.lengths.sum())
+
+    def state_stats(self) -> Stats:
+        return Stats.of(np.concatenate(self.states))
+
+    def action_stats(self) -> Stats:
+        return Stats.of(np.concatenate([a[1:] for a in self.actions]))
+
+    def window(self, episode: int, i: int, T: int) -> tuple[np.ndarray, np.ndarray]:
+        """The window starting at action index i (1-based): states [T, D], actions [T, A]."""
+        if not 1 <= i <= self.lengths[episode] - T + 1:
+            raise ValueError(f"window start {i} out of range for T={T} in an episode of {self.lengths[episode]} steps")
+        return self.states[episode][i - 1: i - 1 + T], self.actions[episode][i: i + T]
+
+    def sample(self, batch_size: int, T: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """B windows drawn uniformly over all valid (episode, start) pairs: states [B, T, D], actions [B, T, A]."""
+        if T > self.lengths.min():
+            raise ValueError(f"window length T={T} exceeds the shortest episode ({self.lengths.min()} steps)")
+        counts = self.lengths - T + 1
+        flat = rng.integers(0, counts.sum(), size=batch_size)
+        ep = np.searchsorted(np.cumsum(counts), flat, side="right")
+        start = flat - np.concatenate([[0], np.cumsum(counts)[:-1]])[ep] + 1
+        states = np.stack([self.states[e][s - 1: s - 1 + T] for e, s in zip(ep, start)])
+        actions = np.stack([self.actions[e][s: s + T] for e, s in zip(ep, start)])
+        return states, actions

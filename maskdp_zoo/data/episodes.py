@@ -1,0 +1,104 @@
+"""The ExoRL / MaskDP episode format.
+
+One `episode_{idx}_{len}.npz` per episode with keys observation [L+1, D] float32,
+action [L+1, A] float32, reward [L+1, 1] float32, discount [L+1, 1] float32 and
+physics [L+1, P] float64. Index 0 is the reset step (zero action, zero reward); `len` is
+L, the number of steps taken.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from envs.npz import write_npz
+
+KEYS = ("observation", "action", "reward", "discount", "physics")
+_NAME = re.compile(r"episode_(\d+)_(\d+)\.npz$")
+METADATA_FILE = "metadata.json"
+
+
+class EpisodeFormatError(ValueError):
+    """An episode file that is not in the ExoRL format (missing keys, truncated, inconsistent)."""
+
+
+def episode_filename(index: int, length: int) -> str:
+    return f"episode_{index:06d}_{length}.npz"
+
+
+def write_episode(directory: str | os.PathLike, index: int, episode: dict[str, np.ndarray]) -> Path:
+    """Atomically write one episode; returns its path."""
+    validate_episode(episode, where=f"episode {index}")
+    length = len(episode["observation"]) - 1
+    arrays = {k: np.asarray(episode[k]) for k in KEYS}
+    return write_npz(Path(directory) / episode_filename(index, length), arrays)
+
+
+def validate_episode(ep: dict[str, np.ndarray], where: str, dims: tuple[int, int, int] | None = None) -> None:
+    missing = [k for k in KEYS if k not in ep]
+    if missing:
+        raise EpisodeFormatError(f"{where}: missing key(s) {missing}; ExoRL episodes hold {list(KEYS)}")
+    n = len(ep["observation"])
+    for k in KEYS:
+        if len(ep[k]) != n:
+            raise EpisodeFormatError(f"{where}: {k!r} has {len(ep[k])} rows but observation has {n}; "
+                                     "every key needs one row per state (index 0 = reset)")
+        if not np.issubdtype(np.asarray(ep[k]).dtype, np.floating):
+            raise EpisodeFormatError(f"{where}: {k!r} has dtype {np.asarray(ep[k]).dtype}; expected floats")
+    if n < 2:
+        raise EpisodeFormatError(f"{where}: {n} state(s); an episode needs the reset state and at least one step")
+    if dims is not None:
+        for k, want in zip(("observation", "action", "physics"), dims):
+            if np.asarray(ep[k]).ndim != 2 or ep[k].shape[1] != want:
+                raise EpisodeFormatError(f"{where}: {k!r} has shape {np.shape(ep[k])}; expected (L+1, {want})")
+
+
+def read_episode(path: str | os.PathLike, dims: tuple[int, int, int] | None = None) -> dict[str, np.ndarray]:
+    """Read one episode file; `dims` = (obs, action, physics) sizes to check against."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            ep = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as err:
+        if isinstance(err, FileNotFoundError):
+            raise
+        raise EpisodeFormatError(f"{path}: not a readable .npz episode (truncated or corrupt): {err}") from err
+    validate_episode(ep, str(path), dims)
+    m = _NAME.search(path.name)
+    if m and int(m.group(2)) != len(ep["observation"]) - 1:
+        raise EpisodeFormatError(f"{path}: the name says {m.group(2)} steps but the file holds "
+                                 f"{len(ep['observation']) - 1}; the file may be truncated")
+    return ep
+
+
+def episode_paths(directory: str | os.PathLike) -> list[Path]:
+    """Episode files of a directory, ordered by episode index."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"{directory} is not a directory of episode_*.npz files")
+    paths = [p for p in directory.glob("*.npz") if _NAME.search(p.name)]
+    return sorted(paths, key=lambda p: int(_NAME.search(p.name).group(1)))
+
+
+def read_episodes(directory: str | os.PathLike, dims=None, limit: int | None = None) -> list[dict[str, np.ndarray]]:
+    paths = episode_paths(directory)[:limit]
+    if not paths:
+        raise FileNotFoundError(f"{directory} holds no episode_<idx>_<len>.npz files")
+    return [read_episode(p, dims) for p in paths]
+
+
+def write_metadata(directory: str | os.PathLike, meta: dict) -> Path:
+    path = Path(directory) / METADATA_FILE
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def read_metadata(directory: str | os.PathLike) -> dict:
+    path = Path(directory) / METADATA_FILE
+    return json.loads(path.read_text()) if path.exists() else {}

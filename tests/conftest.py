@@ -1,0 +1,45 @@
+"""Shared fixtures: real dm-control episodes (random policy) and suites built from them."""
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+import maskdp_zoo  # noqa: F401  (registers the envs)
+from envs.suite import GENERATORS
+from envs.tasks import all_tasks
+from maskdp_zoo.data import collect, read_episodes
+
+warnings.filterwarnings("ignore", message=".*settotalmass.*")
+
+
+@pytest.fixture(scope="session")
+def episodes_dir(tmp_path_factory):
+    """One random-policy episode per task, in ExoRL format: {(domain, task): directory}."""
+    root = tmp_path_factory.mktemp("episodes")
+    dirs = {}
+    for domain, task in all_tasks():
+        d = root / f"{domain}-{task}"
+        collect(f"maskdp/{domain}-{task}-v0", "random", 1, 0.0, 0, d, progress=False)
+        dirs[(domain, task)] = d
+    return dirs
+
+
+@pytest.fixture(scope="session")
+def suite_paths(episodes_dir, tmp_path_factory):
+    """{(domain, task, kind): suite path} for every task and kind, small suites."""
+    root = tmp_path_factory.mktemp("suites")
+    paths = {}
+    for (domain, task), d in episodes_dir.items():
+        eps = read_episodes(d)
+        for kind, generate in GENERATORS.items():
+            paths[(domain, task, kind)] = generate(eps, domain, task, seed=0, n=8).save(root / f"{domain}-{task}-{kind}.npz")
+    return paths
+
+
+@pytest.fixture(scope="session")
+def walker_episodes(tmp_path_factory):
+    """Three random walker-walk episodes (enough for suite-protocol checks)."""
+    d = tmp_path_factory.mktemp("walker3")
+    collect("maskdp/walker-walk-v0", "random", 3, 0.0, 7, d, progress=False)
+    return d

@@ -1,0 +1,96 @@
+"""ExoRL-format episodes: collect writes them, they read back identically, bad files are refused."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.base import DMControlEnv
+from maskdp_zoo.data import (EpisodeFormatError, TrajectoryDataset, collect, episode_paths, read_episode,
+                             read_episodes, write_episode)
+
+
+def test_collect_writes_exorl_format_that_reads_back_identically(tmp_path):
+    env = DMControlEnv("cheetah", "run")
+    policy = lambda obs: np.tanh(obs[:6])  # noqa: E731  deterministic, state-dependent
+    paths = collect(env, policy, 2, 0.2, seed=3, out_dir=tmp_path, progress=False)
+    assert [p.name for p in paths] == ["episode_000000_1000.npz", "episode_000001_1000.npz"]
+    ep = read_episode(paths[0])
+    assert ep["observation"].shape == (1001, 17) and ep["observation"].dtype == np.float32
+    assert ep["action"].shape == (1001, 6) and np.all(ep["action"][0] == 0)
+    assert ep["reward"].shape == (1001, 1) and ep["reward"][0, 0] == 0
+    assert ep["physics"].shape == (1001, 18) and ep["physics"].dtype == np.float64
+    assert np.all(np.abs(ep["action"]) <= 1)
+    # The recorded episode is real physics: replaying its actions from its first state reproduces it.
+    replay = DMControlEnv("cheetah", "run")
+    obs, info = replay.reset(options={"physics": ep["physics"][0]})
+    np.testing.assert_array_equal(obs, ep["observation"][0])
+    for t in range(1, 50):
+        obs, r, *_ = replay.step(ep["action"][t])
+        np.testing.assert_array_equal(obs, ep["observation"][t])
+        assert np.float32(r) == ep["reward"][t, 0]
+    # Writing what was read gives the same arrays, key for key.
+    write_episode(tmp_path / "copy", 0, ep)
+    back = read_episode(tmp_path / "copy" / "episode_000000_1000.npz")
+    for k in ep:
+        assert back[k].dtype == ep[k].dtype
+        np.testing.assert_array_equal(back[k], ep[k])
+
+
+def test_collect_is_byte_identical_on_rebuild(tmp_path):
+    a = collect("maskdp/walker-stand-v0", "random", 1, 0.0, 5, tmp_path / "a", progress=False)
+    b = collect("maskdp/walker-stand-v0", "random", 1, 0.0, 5, tmp_path / "b", progress=False)
+    assert a[0].read_bytes() == b[0].read_bytes()
+    # episodes are rebuildable one at a time: episode 1 of a run equals a run started at index 1
+    c = collect("maskdp/walker-stand-v0", "random", 2, 0.0, 5, tmp_path / "c", progress=False)
+    d = collect("maskdp/walker-stand-v0", "random", 1, 0.0, 5, tmp_path / "d", start_index=1, progress=False)
+    assert c[1].read_bytes() == d[0].read_bytes()
+    assert not list((tmp_path / "a").glob("*.tmp"))
+
+
+def test_bad_episode_files_get_clear_errors(tmp_path, episodes_dir):
+    good = episode_paths(episodes_dir[("walker", "walk")])[0]
+    raw = good.read_bytes()
+    (tmp_path / "episode_000000_1000.npz").write_bytes(raw[: len(raw) // 3])
+    with pytest.raises(EpisodeFormatError, match="truncated or corrupt"):
+        read_episode(tmp_path / "episode_000000_1000.npz")
+    ep = read_episode(good)
+    np.savez(tmp_path / "episode_000001_1000.npz", **{k: v for k, v in ep.items() if k != "physics"})
+    with pytest.raises(EpisodeFormatError, match=r"missing key\(s\) \['physics'\]"):
+        read_episode(tmp_path / "episode_000001_1000.npz")
+    short = {k: v[:500] for k, v in ep.items()}
+    np.savez(tmp_path / "episode_000002_1000.npz", **short)
+    with pytest.raises(EpisodeFormatError, match="name says 1000 steps"):
+        read_episode(tmp_path / "episode_000002_1000.npz")
+    uneven = dict(ep, action=ep["action"][:-1])
+    with pytest.raises(EpisodeFormatError, match="'action' has 1000 rows but observation has 1001"):
+        write_episode(tmp_path / "x", 0, uneven)
+    with pytest.raises(EpisodeFormatError, match=r"expected \(L\+1, 78\)"):
+        read_episode(good, dims=(78, 12, 57))
+    with pytest.raises(FileNotFoundError, match="no episode"):
+        (tmp_path / "empty").mkdir()
+        read_episodes(tmp_path / "empty")
+
+
+def test_dataset_windows_pair_each_state_with_its_action(episodes_dir):
+    ds = TrajectoryDataset.from_directories([episodes_dir[("walker", "walk")], episodes_dir[("walker", "run")]])
+    assert len(ds) == 2 and list(ds.task_ids) == [0, 1] and ds.task_names == ["walker-walk", "walker-run"]
+    states, actions = ds.window(1, 1, 8)
+    np.testing.assert_array_equal(states, ds.states[1][0:8])
+    np.testing.assert_array_equal(actions, ds.actions[1][1:9])
+    s, a = ds.sample(64, 16, np.random.default_rng(0))
+    assert s.shape == (64, 16, 24) and a.shape == (64, 16, 6)
+    # every sampled window is a real (state, action-taken-in-it) run from some episode
+    for b in range(0, 64, 9):
+        hits = [(e, i) for e in range(2) for i in range(1, 986) if np.array_equal(ds.states[e][i - 1], s[b, 0])]
+        assert any(np.array_equal(a[b], ds.actions[e][i: i + 16]) for e, i in hits)
+    s2, _ = ds.sample(64, 16, np.random.default_rng(0))
+    np.testing.assert_array_equal(s, s2)
+    st = ds.state_stats()
+    assert st.mean.shape == (24,) and np.all(st.std > 0)
+    with pytest.raises(ValueError, match="exceeds the shortest episode"):
+        ds.sample(1, 2000, np.random.default_rng(0))
+
+
+def test_dataset_refuses_mixed_domains(episodes_dir):
+    with pytest.raises(ValueError, match="one domain"):
+        TrajectoryDataset.from_directories([episodes_dir[("walker", "walk")], episodes_dir[("cheetah", "run")]])

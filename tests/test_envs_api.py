@@ -1,0 +1,118 @@
+"""Every env id passes Gymnasium's checker; task envs match dm-control exactly."""
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from envs import env_ids
+from envs.base import DMControlEnv
+from envs.tasks import all_tasks, load_dm_env, task_spec
+
+TASK_IDS = [f"maskdp/{d}-{t}-v0" for d, t in all_tasks()]
+
+
+def test_registry_has_all_28_ids():
+    ids = env_ids()
+    assert len(ids) == 28 and all(i in gym.registry for i in ids)
+
+
+@pytest.mark.parametrize("env_id", TASK_IDS)
+def test_task_env_passes_check_env(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.observation_space.dtype == np.float32
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+
+
+@pytest.mark.parametrize("kind", ["goal", "multigoal", "prompt"])
+@pytest.mark.parametrize("domain,task", all_tasks())
+def test_suite_env_passes_check_env(domain, task, kind, suite_paths):
+    env = gym.make(f"maskdp/{domain}-{task}-{kind}-v0", suite=suite_paths[(domain, task, kind)])
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("domain,task", all_tasks())
+def test_observation_is_dm_control_flat_observation_order(domain, task):
+    """Spec order, as `flat_observation=True` gives, not gymnasium's sorted-Dict order."""
+    ours = DMControlEnv(domain, task)
+    obs, _ = ours.reset(seed=3)
+    ref = load_dm_env(domain, task, seed=3, environment_kwargs={"flat_observation": True})
+    ts = ref.reset()
+    np.testing.assert_array_equal(obs, ts.observation["observations"].astype(np.float32))
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, task_spec(domain, task).action_dim)
+        obs, *_ = ours.step(a)
+        ts = ref.step(a)
+        np.testing.assert_array_equal(obs, ts.observation["observations"].astype(np.float32))
+    assert obs.shape == (task_spec(domain, task).obs_dim,)
+
+
+@pytest.mark.parametrize("domain", ["walker", "quadruped"])
+def test_spec_order_differs_from_sorted_dict_order(domain):
+    """The trap REFERENCE.md warns about is real on walker and quadruped."""
+    keys = list(load_dm_env(domain, {"walker": "walk", "quadruped": "walk"}[domain]).observation_spec())
+    assert keys != sorted(keys)
+
+
+@pytest.mark.parametrize("domain,task", [("walker", "walk"), ("cheetah", "run_backward"), ("quadruped", "run")])
+def test_physics_restore_is_bit_exact_and_replay_reproduces(domain, task):
+    env = DMControlEnv(domain, task)
+    obs0, info = env.reset(seed=1)
+    state = info["physics"]
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1, 1, (30, env.action_space.shape[0])).astype(np.float32)
+    first = [env.step(a)[0] for a in actions]
+    obs, info2 = env.reset(seed=99, options={"physics": state})
+    np.testing.assert_array_equal(info2["physics"], state)  # restored exactly
+    np.testing.assert_array_equal(obs, obs0)
+    again = [env.step(a)[0] for a in actions]
+    np.testing.assert_array_equal(np.stack(first), np.stack(again))
+
+
+def test_reset_with_same_seed_is_deterministic():
+    env = gym.make("maskdp/quadruped-walk-v0")
+    a, ia = env.reset(seed=5)
+    b, ib = env.reset(seed=5)
+    c, _ = env.reset(seed=6)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ia["physics"], ib["physics"])
+    assert not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("domain,task,fps", [("walker", "walk", 40), ("cheetah", "run", 100), ("quadruped", "run", 50)])
+def test_render_fps_and_headless_rgb_array(domain, task, fps):
+    env = gym.make(f"maskdp/{domain}-{task}-v0", render_mode="rgb_array", render_width=64, render_height=48)
+    assert env.metadata["render_fps"] == pytest.approx(fps)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def test_episode_truncates_at_1000_steps():
+    env = gym.make("maskdp/cheetah-run-v0")
+    env.reset(seed=0)
+    for t in range(1, 1001):
+        _, _, terminated, truncated, _ = env.step(np.zeros(6, np.float32))
+        assert not terminated
+        if truncated:
+            break
+    assert t == 1000
+
+
+def test_run_backward_rewards_the_opposite_direction():
+    fwd, bwd = DMControlEnv("cheetah", "run"), DMControlEnv("cheetah", "run_backward")
+    _, info = fwd.reset(seed=0)
+    bwd.reset(seed=0)
+    state = info["physics"].copy()
+    state[9] = 12.0  # root x velocity: fast forwards
+    fwd.reset(options={"physics": state})
+    bwd.reset(options={"physics": state})
+    zero = np.zeros(6, np.float32)
+    assert fwd.step(zero)[1] > 0.5 and bwd.step(zero)[1] == 0.0
+    state[9] = -12.0
+    fwd.reset(options={"physics": state})
+    bwd.reset(options={"physics": state})
+    assert fwd.step(zero)[1] == 0.0 and bwd.step(zero)[1] > 0.5
