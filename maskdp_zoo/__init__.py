@@ -1,9 +1,17 @@
 """maskdp-zoo: MaskDP policies, Gymnasium goal/prompt envs over dm-control, and a model zoo.
 
+    policy = maskdp_zoo.MaskDP.from_pretrained("maskdp-walker")
+    action = policy.act(obs)            # obs from maskdp/<domain>-<task>-goal-v0 and friends
+
 Importing this package registers the `maskdp/...` Gymnasium ids (via the `envs` package).
 """
 import envs  # noqa: F401  (registers the environments)
 from maskdp_zoo.data import TrajectoryDataset, collect, read_episodes, write_episode
+from maskdp_zoo.hub import list_models
+from maskdp_zoo.models.configs import GoalGPTConfig, GoalMLPConfig, GPTConfig, MaskDPConfig, TrainConfig, preset
+from maskdp_zoo.policies import GPT, GoalGPT, GoalMLP, MaskDP, Policy, from_pretrained
 
 __version__ = "0.1.0"
-__all__ = ["collect", "TrajectoryDataset", "read_episodes", "write_episode", "__version__"]
+__all__ = ["MaskDP", "GoalMLP", "GoalGPT", "GPT", "Policy", "from_pretrained", "list_models", "preset",
+           "MaskDPConfig", "GoalMLPConfig", "GoalGPTConfig", "GPTConfig", "TrainConfig",
+           "collect", "TrajectoryDataset", "read_episodes", "write_episode", "__version__"]

@@ -8,6 +8,7 @@ import sys
 
 COMMANDS = {
     "demo": "maskdp_zoo.commands.demo",
+    "list": "maskdp_zoo.commands.list",
     "collect": "maskdp_zoo.commands.collect",
     "suites": "maskdp_zoo.commands.suites",
     "train-expert": "maskdp_zoo.commands.train_expert",

@@ -1,0 +1,125 @@
+"""Model configs: dataclasses whose fields set sizes, context and acting behaviour.
+
+`preset(model_type, name)` gives the two named scales:
+- ``"zoo"``: sized for 2 CPU cores (about an hour of training per model);
+- ``"paper"``: the NeurIPS 2022 sizes (width 256, context 64, 3+2 / 5 layers, 4 heads),
+  with `TrainConfig` batch 384 and 400k steps, for people with GPUs.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+MASK_RATIOS = (0.15, 0.35, 0.55, 0.75, 0.95)
+
+
+@dataclass
+class ModelConfig:
+    """Fields every model has. `domain`, `obs_dim`, `action_dim` come from the data."""
+
+    model_type: str = ""
+    domain: str = ""
+    obs_dim: int = 0
+    action_dim: int = 0
+    context: int = 32        # trained window length T, in steps
+    width: int = 128
+    heads: int = 4
+    goal_slack: int = 0      # acting: plan to reach a goal this many steps before its deadline
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ModelConfig":
+        """Build from a config.json dict; unknown keys or another model_type are errors."""
+        data = dict(data)
+        want = cls.__dataclass_fields__["model_type"].default
+        if data.get("model_type") != want:
+            raise ValueError(f"config is for model_type {data.get('model_type')!r}; expected {want!r} "
+                             f"(use maskdp_zoo.from_pretrained to pick the class from the config)")
+        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"config has unknown field(s) {unknown} for {want}; known: {sorted(cls.__dataclass_fields__)}")
+        for k, v in list(data.items()):
+            if isinstance(v, list):
+                data[k] = tuple(v)
+        return cls(**data)
+
+
+@dataclass
+class MaskDPConfig(ModelConfig):
+    model_type: str = "maskdp"
+    encoder_depth: int = 2
+    decoder_depth: int = 1
+    mask_ratios: tuple = MASK_RATIOS
+    pos_scale: float = 0.5          # the official code halves the sin-cos table
+    mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
+
+
+@dataclass
+class GoalMLPConfig(ModelConfig):
+    model_type: str = "goal-mlp"
+    width: int = 512
+    depth: int = 4
+
+
+@dataclass
+class GoalGPTConfig(ModelConfig):
+    model_type: str = "goal-gpt"
+    depth: int = 3
+
+
+@dataclass
+class GPTConfig(ModelConfig):
+    model_type: str = "gpt"
+    depth: int = 3
+
+
+CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
+CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
+
+_PRESETS = {
+    "zoo": {"maskdp": dict(width=128, context=32, encoder_depth=2, decoder_depth=1),
+            "goal-mlp": dict(width=512, depth=4, context=32),
+            "goal-gpt": dict(width=128, context=32, depth=3),
+            "gpt": dict(width=128, context=32, depth=3)},
+    "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4),
+              "goal-mlp": dict(width=1024, depth=5, context=64),
+              "goal-gpt": dict(width=256, context=64, depth=5, heads=4),
+              "gpt": dict(width=256, context=64, depth=5, heads=4)},
+    "tiny": {"maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),
+             "goal-mlp": dict(width=64, depth=2, context=16),
+             "goal-gpt": dict(width=32, context=16, depth=1, heads=2),
+             "gpt": dict(width=32, context=16, depth=1, heads=2)},
+}
+
+
+def preset(model_type: str, name: str = "zoo", **fields) -> ModelConfig:
+    """A config of the named scale ("zoo", "paper", "tiny"), with `fields` overriding."""
+    if model_type not in CONFIG_CLASSES:
+        raise ValueError(f"unknown model_type {model_type!r}; expected one of {sorted(CONFIG_CLASSES)}")
+    if name not in _PRESETS:
+        raise ValueError(f"unknown preset {name!r}; expected one of {sorted(_PRESETS)}")
+    return CONFIG_CLASSES[model_type](**{**_PRESETS[name][model_type], **fields})
+
+
+@dataclass
+class TrainConfig:
+    """What `fit` needs besides the model. `paper()` is the NeurIPS 2022 recipe."""
+
+    steps: int = 20_000
+    batch_size: int = 64
+    lr: float = 1e-4
+    betas: tuple = (0.9, 0.999)
+    weight_decay: float = 0.0
+    seed: int = 0
+    log_every: int = 100
+    checkpoint_every: int = 1000
+
+    @classmethod
+    def paper(cls, **fields) -> "TrainConfig":
+        return cls(**{"steps": 400_000, "batch_size": 384, "lr": 1e-4, **fields})
+
+
+__all__ = ["ModelConfig", "MaskDPConfig", "GoalMLPConfig", "GoalGPTConfig", "GPTConfig", "TrainConfig",
+           "preset", "CONFIG_CLASSES", "MASK_RATIOS"]

@@ -1,0 +1,98 @@
+"""Transformer pieces shared by MaskDP and the GPT baselines (nanoGPT-style, pre-LN)."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+def sincos_table(length: int, dim: int) -> torch.Tensor:
+    """Fixed 1-D sin-cos positional table [length, dim] (Vaswani et al.)."""
+    pos = np.arange(length, dtype=np.float64)[:, None]
+    freq = 1.0 / 10000 ** (np.arange(dim // 2, dtype=np.float64) / (dim / 2.0))
+    angles = pos * freq[None]  # [L, dim/2]
+    return torch.from_numpy(np.concatenate([np.sin(angles), np.cos(angles)], axis=1)).float()
+
+
+def positions(table: torch.Tensor, length: int) -> torch.Tensor:
+    """The first `length` rows of the table; longer queries linearly interpolate the table.
+
+    Interpolation stretches the trained positions over the longer query, as MaskDP does when
+    a goal lies beyond the trained context.
+    """
+    if length <= table.shape[0]:
+        return table[:length]
+    stretched = F.interpolate(table.T[None], size=length, mode="linear", align_corners=True)  # [1, dim, length]
+    return stretched[0].T
+
+
+class SelfAttention(nn.Module):
+    def __init__(self, width: int, heads: int):
+        super().__init__()
+        if width % heads:
+            raise ValueError(f"width {width} must be divisible by heads {heads}")
+        self.heads = heads
+        self.qkv = nn.Linear(width, 3 * width)
+        self.proj = nn.Linear(width, width)
+
+    def forward(self, x: torch.Tensor, causal: bool = False, attn_mask: torch.Tensor | None = None) -> torch.Tensor:
+        B, L, W = x.shape
+        q, k, v = self.qkv(x).view(B, L, 3, self.heads, W // self.heads).permute(2, 0, 3, 1, 4)  # 3 x [B, h, L, W/h]
+        y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, is_causal=causal and attn_mask is None)
+        return self.proj(y.transpose(1, 2).reshape(B, L, W))
+
+
+class Block(nn.Module):
+    def __init__(self, width: int, heads: int, mlp_ratio: int = 4):
+        super().__init__()
+        self.ln1, self.ln2 = nn.LayerNorm(width), nn.LayerNorm(width)
+        self.attn = SelfAttention(width, heads)
+        self.mlp = nn.Sequential(nn.Linear(width, mlp_ratio * width), nn.GELU(), nn.Linear(mlp_ratio * width, width))
+
+    def forward(self, x, causal: bool = False, attn_mask=None):
+        x = x + self.attn(self.ln1(x), causal=causal, attn_mask=attn_mask)
+        return x + self.mlp(self.ln2(x))
+
+
+class Transformer(nn.Module):
+    """A stack of blocks with a final LayerNorm."""
+
+    def __init__(self, width: int, depth: int, heads: int):
+        super().__init__()
+        self.blocks = nn.ModuleList(Block(width, heads) for _ in range(depth))
+        self.ln = nn.LayerNorm(width)
+
+    def forward(self, x, causal: bool = False, attn_mask=None):
+        for block in self.blocks:
+            x = block(x, causal=causal, attn_mask=attn_mask)
+        return self.ln(x)
+
+
+def head(width: int, out: int, tanh: bool = False) -> nn.Sequential:
+    """MaskDP's prediction head: LN -> ReLU -> Linear (-> tanh for actions)."""
+    layers = [nn.LayerNorm(width), nn.ReLU(), nn.Linear(width, out)]
+    return nn.Sequential(*layers, nn.Tanh()) if tanh else nn.Sequential(*layers)
+
+
+def init_weights(module: nn.Module) -> None:
+    """Xavier-uniform linears and zero biases, as in MAE."""
+    for m in module.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.xavier_uniform_(m.weight)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+        elif isinstance(m, nn.LayerNorm):
+            nn.init.ones_(m.weight)
+            nn.init.zeros_(m.bias)
+
+
+def interleave(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """[B, T, W] x 2 -> [B, 2T, W] ordered s0, a0, s1, a1, ..."""
+    B, T, W = states.shape
+    return torch.stack([states, actions], dim=2).reshape(B, 2 * T, W)
+
+
+def split(tokens: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """[B, 2T, W] -> state tokens [B, T, W], action tokens [B, T, W]."""
+    return tokens[:, 0::2], tokens[:, 1::2]

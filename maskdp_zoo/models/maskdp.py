@@ -1,0 +1,116 @@
+"""MaskDP: a masked autoencoder over interleaved state/action tokens (Liu et al., 2022).
+
+Pretraining (`forward`): embed states and actions separately, add fixed sin-cos positions,
+keep a random subset of tokens (`random_masking`), encode only the visible tokens
+(`forward_encoder`), put them back among shared mask tokens and decode the whole trajectory
+(`forward_decoder`), and score every token, masked and visible (`forward_loss`).
+
+Downstream use is `inpaint`: any mix of known states and actions in, the completed
+trajectory out. Goal reaching and prompting are special cases of it (see policies/maskdp.py).
+States here are already standardised; the policy owns the statistics.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from maskdp_zoo.models.configs import MaskDPConfig
+from maskdp_zoo.models.layers import Transformer, head, init_weights, interleave, positions, sincos_table, split
+
+
+class MaskDPModel(nn.Module):
+    def __init__(self, cfg: MaskDPConfig):
+        super().__init__()
+        self.cfg = cfg
+        W = cfg.width
+        self.state_embed = nn.Linear(cfg.obs_dim, W)
+        self.action_embed = nn.Linear(cfg.action_dim, W)
+        self.register_buffer("pos_table", sincos_table(2 * cfg.context, W) * cfg.pos_scale, persistent=False)
+        self.encoder = Transformer(W, cfg.encoder_depth, cfg.heads)
+        self.mask_token = nn.Parameter(torch.zeros(1, 1, W))
+        self.decoder_state_proj = nn.Linear(W, W)
+        self.decoder_action_proj = nn.Linear(W, W)
+        self.decoder = Transformer(W, cfg.decoder_depth, cfg.heads)
+        self.state_head = head(W, cfg.obs_dim)
+        self.action_head = head(W, cfg.action_dim, tanh=True)
+        init_weights(self)
+        nn.init.normal_(self.mask_token, std=0.02)
+
+    # ------------------------------------------------------------------ masking
+    def random_masking(self, batch_size: int, T: int, rng: np.random.Generator) -> torch.Tensor:
+        """Which tokens stay visible: [B, 2T] bool, True = visible.
+
+        One mask ratio per batch, drawn from `mask_ratios`; states and actions are masked
+        independently (as the paper's text says), each keeping round(T * (1 - ratio)) >= 1.
+        """
+        ratio = float(rng.choice(self.cfg.mask_ratios))
+        n_keep = max(1, int(round(T * (1.0 - ratio))))
+        keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
+        keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
+        return interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0]
+
+    # ------------------------------------------------------------------ network
+    def embed(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """states [B, T, D], actions [B, T, A] -> tokens [B, 2T, W] with positions."""
+        tokens = interleave(self.state_embed(states), self.action_embed(actions))
+        return tokens + positions(self.pos_table, tokens.shape[1])
+
+    def forward_encoder(self, tokens: torch.Tensor, visible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Encode the visible tokens only. tokens [B, L, W], visible [B, L] -> latent [B, K, W], pad [B, K].
+
+        Rows may keep different numbers of tokens (at inference); shorter rows are padded and
+        the padding is masked out of attention.
+        """
+        counts = visible.sum(1)
+        K = int(counts.max())
+        order = torch.argsort((~visible).to(torch.int8), dim=1, stable=True)[:, :K]  # visible first, in order
+        x = torch.gather(tokens, 1, order[..., None].expand(-1, -1, tokens.shape[-1]))  # [B, K, W]
+        pad = torch.arange(K, device=tokens.device)[None] >= counts[:, None]  # [B, K]
+        attn = None if not pad.any() else (~pad)[:, None, None, :]
+        return self.encoder(x, attn_mask=attn), pad
+
+    def forward_decoder(self, latent: torch.Tensor, visible: torch.Tensor,
+                        valid: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Put encoded tokens back in place among mask tokens and decode the full sequence.
+
+        latent [B, K, W], visible [B, L] -> predicted states [B, T, D], actions [B, T, A].
+        `valid` [B, L] (optional) marks positions that exist; others are kept out of attention.
+        """
+        B, L = visible.shape
+        rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
+        placed = torch.gather(latent, 1, rank[..., None].expand(-1, -1, latent.shape[-1]))  # [B, L, W]
+        full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
+        s_tok, a_tok = split(full)
+        x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
+        x = x + positions(self.pos_table, L)
+        attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
+        s_out, a_out = split(self.decoder(x, attn_mask=attn))
+        return self.state_head(s_out), self.action_head(a_out)
+
+    def forward(self, states, actions, visible, valid=None):
+        latent, _ = self.forward_encoder(self.embed(states, actions), visible)
+        return self.forward_decoder(latent, visible, valid)
+
+    @staticmethod
+    def forward_loss(states, actions, pred_states, pred_actions) -> tuple[torch.Tensor, dict]:
+        """MSE over all tokens, masked and visible (the paper's "total" loss)."""
+        state_loss = F.mse_loss(pred_states, states)
+        action_loss = F.mse_loss(pred_actions, actions)
+        loss = state_loss + action_loss
+        return loss, {"loss": loss.item(), "state_loss": state_loss.item(), "action_loss": action_loss.item()}
+
+    @torch.no_grad()
+    def inpaint(self, states, actions, state_known, action_known, length=None):
+        """Fill in the unknown tokens. states [B, T, D] (standardised), actions [B, T, A],
+        *_known [B, T] bool; `length` [B] (optional) = steps that exist in each row.
+        Returns the predicted states and actions, [B, T, D] and [B, T, A]."""
+        states = torch.where(state_known[..., None], states, torch.zeros_like(states))
+        actions = torch.where(action_known[..., None], actions, torch.zeros_like(actions))
+        visible = interleave(state_known[..., None], action_known[..., None])[..., 0]
+        valid = None
+        if length is not None:
+            step_ok = torch.arange(states.shape[1], device=states.device)[None] < length[:, None]
+            valid = interleave(step_ok[..., None], step_ok[..., None])[..., 0]
+        return self.forward(states, actions, visible, valid)

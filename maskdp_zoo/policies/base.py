@@ -1,0 +1,246 @@
+"""The policy interface every model shares: load/save, normalisation, acting, training hooks.
+
+A policy is a torch module plus its config dataclass (lerobot style). Acting follows what
+gym-loop libraries expect:
+
+- `reset()` clears per-env memory (plans, histories);
+- `act(observation)` takes one observation or a batch (vector envs) and returns actions;
+- `predict(observation, state=None, episode_start=None, deterministic=True) -> (action, state)`
+  is the SB3 signature; `episode_start` clears the memory of the envs that just reset.
+
+Observations are what the goal, multigoal and prompt envs emit (Dicts), single or batched.
+Training (`fit`) only needs `sample_batch` and `forward -> (loss, logs)` from a subclass.
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from huggingface_hub import PyTorchModelHubMixin
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from maskdp_zoo import hub
+from maskdp_zoo.models.configs import ModelConfig
+
+
+def _atomic_write(path: Path, write) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["maskdp", "decision-making"]):
+    """Base class of MaskDP, GoalMLP, GoalGPT and GPT."""
+
+    config_class: ClassVar[type[ModelConfig]] = ModelConfig
+    #: observation keys this policy needs, per env kind it supports
+    supported_kinds: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, config):
+        super().__init__()
+        if isinstance(config, dict):
+            config = self.config_class.from_dict(config)
+        if not isinstance(config, self.config_class):
+            raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}; got {type(config).__name__}")
+        if config.obs_dim < 1 or config.action_dim < 1:
+            raise ValueError(f"config needs obs_dim and action_dim (got {config.obs_dim}, {config.action_dim})")
+        self.config = config
+        self.register_buffer("state_mean", torch.zeros(config.obs_dim))
+        self.register_buffer("state_std", torch.ones(config.obs_dim))
+        self.save_dtype = torch.float32
+        self.model_card = ""
+        self._memory: dict[int, dict] = {}
+
+    # ------------------------------------------------------------------ normalisation
+    def set_normalization(self, stats) -> None:
+        """Store per-dimension state statistics (a `Stats`) in the checkpoint."""
+        self.state_mean.copy_(torch.as_tensor(stats.mean, dtype=torch.float32))
+        self.state_std.copy_(torch.as_tensor(stats.std, dtype=torch.float32))
+
+    def normalize(self, states: torch.Tensor) -> torch.Tensor:
+        return (states - self.state_mean) / self.state_std
+
+    def unnormalize(self, states: torch.Tensor) -> torch.Tensor:
+        return states * self.state_std + self.state_mean
+
+    # ------------------------------------------------------------------ training hooks
+    def sample_batch(self, dataset, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """A training batch; every tensor's first dimension is the batch (so `fit` can shard it)."""
+        raise NotImplementedError
+
+    def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+        raise NotImplementedError
+
+    def fit(self, dataset, **kwargs):
+        """Train on `dataset` (a TrajectoryDataset); see `maskdp_zoo.training.fit` for arguments."""
+        from maskdp_zoo.training.fit import fit
+
+        return fit(self, dataset, **kwargs)
+
+    # ------------------------------------------------------------------ acting
+    def reset(self, env_ids=None) -> None:
+        """Forget plans and histories: of every env, or of the given env indices."""
+        if env_ids is None:
+            self._memory.clear()
+        else:
+            for i in np.atleast_1d(env_ids):
+                self._memory.pop(int(i), None)
+
+    def _check_obs(self, observation) -> tuple[dict[str, np.ndarray], bool]:
+        """Validate an env observation; return it as a batch dict and whether it was batched."""
+        if not isinstance(observation, dict):
+            raise ValueError(f"{type(self).__name__} acts on the Dict observations of the maskdp goal, multigoal "
+                             f"and prompt envs; got {type(observation).__name__}")
+        if "observation" not in observation:
+            raise ValueError(f"observation dict lacks 'observation'; keys: {sorted(observation)}")
+        obs = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
+        D = self.config.obs_dim
+        batched = obs["observation"].ndim == 2
+        if obs["observation"].shape[-1] != D or obs["observation"].ndim not in (1, 2):
+            raise ValueError(f"observation has shape {obs['observation'].shape}; this {self.config.model_type} "
+                             f"checkpoint ({self.config.domain or 'unknown domain'}) expects ({D},) or (N, {D})")
+        for k, v in obs.items():
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"observation[{k!r}] contains NaN or inf")
+        if not batched:
+            obs = {k: v[None] for k, v in obs.items()}
+        return obs, batched
+
+    def kind_of(self, obs: dict[str, np.ndarray]) -> str:
+        if "goals" in obs:
+            kind = "multigoal"
+        elif "prompt_observations" in obs:
+            kind = "prompt"
+        elif "desired_goal" in obs:
+            kind = "goal"
+        else:
+            kind = "task"
+        if kind not in self.supported_kinds:
+            raise ValueError(f"{type(self).__name__} acts in {list(self.supported_kinds)} envs; this observation "
+                             f"(keys {sorted(obs)}) is from a {kind} env")
+        return kind
+
+    def _memory_of(self, i: int, time_left: float | None) -> dict:
+        """Per-env memory; a time budget that went up means a new episode began."""
+        mem = self._memory.get(i)
+        if mem is not None and time_left is not None and time_left > mem.get("time_left", np.inf):
+            mem = None
+        if mem is None:
+            mem = self._memory[i] = {}
+        if time_left is not None:
+            mem["time_left"] = time_left
+        return mem
+
+    @torch.no_grad()
+    def act(self, observation) -> np.ndarray:
+        """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]."""
+        obs, batched = self._check_obs(observation)
+        was_training = self.training
+        self.eval()
+        try:
+            actions = np.asarray(self._act_batch(obs, self.kind_of(obs)), dtype=np.float32)
+        finally:
+            self.train(was_training)
+        return actions if batched else actions[0]
+
+    def _act_batch(self, obs: dict[str, np.ndarray], kind: str) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        """SB3-style: returns (action, state). `episode_start` [N] bool clears those envs' memory."""
+        if episode_start is not None:
+            starts = np.atleast_1d(np.asarray(episode_start, dtype=bool))
+            self.reset(np.flatnonzero(starts))
+        return self.act(observation), state
+
+    def check_env(self, env) -> None:
+        """Raise a clear error if `env` (a maskdp env, possibly wrapped or vectorised) doesn't fit this checkpoint."""
+        spec = getattr(getattr(env, "unwrapped", env), "spec_info", None)
+        space = getattr(env, "single_observation_space", None) or env.observation_space
+        obs_space = space["observation"] if hasattr(space, "spaces") and "observation" in space.spaces else space
+        if obs_space.shape[-1] != self.config.obs_dim:
+            raise ValueError(f"env observations have {obs_space.shape[-1]} dims; this checkpoint was trained on "
+                             f"{self.config.domain} with {self.config.obs_dim}")
+        if spec is not None and self.config.domain and spec.domain != self.config.domain:
+            raise ValueError(f"checkpoint is for domain {self.config.domain!r}; env is {spec.name}")
+
+    # ------------------------------------------------------------------ checkpoints
+    def _save_pretrained(self, save_directory: Path) -> None:
+        """config.json + model.safetensors (+ the model card README.md), each written atomically."""
+        save_directory = Path(save_directory)
+        tensors = {k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
+                   for k, v in self.state_dict().items()}
+        _atomic_write(save_directory / hub.WEIGHTS_NAME, lambda p: save_file(tensors, p, metadata={"format": "pt"}))
+        config = self.config.to_dict()
+        _atomic_write(save_directory / hub.CONFIG_NAME,
+                      lambda p: Path(p).write_text(json.dumps(config, indent=2, sort_keys=True) + "\n"))
+        card = self.model_card or f"# {config['model_type']} ({config['domain']})\n\nA maskdp-zoo checkpoint.\n"
+        _atomic_write(save_directory / "README.md", lambda p: Path(p).write_text(card))
+
+    @classmethod
+    def from_pretrained(cls, pretrained_model_name_or_path, **overrides):
+        """Load a checkpoint by local path, bundled name or Hub repo id; `overrides` set config
+        fields such as `mode="open-loop"` or `goal_slack=2`."""
+        directory = hub.resolve(pretrained_model_name_or_path, cache_dir=overrides.pop("cache_dir", None),
+                                revision=overrides.pop("revision", None))
+        return super().from_pretrained(directory, **overrides)
+
+    @classmethod
+    def _from_pretrained(cls, *, model_id, revision=None, cache_dir=None, force_download=False,
+                         local_files_only=False, token=None, config=None, map_location="cpu", **overrides):
+        if config is None:
+            config = hub.read_config(model_id)
+        config = dict(config)
+        unknown = sorted(set(overrides) - set(cls.config_class.__dataclass_fields__))
+        if unknown:
+            raise ValueError(f"unknown override(s) {unknown} for {cls.__name__}; config fields are "
+                             f"{sorted(cls.config_class.__dataclass_fields__)}")
+        policy = cls(cls.config_class.from_dict({**config, **overrides}))
+        path = Path(model_id) / hub.WEIGHTS_NAME
+        try:
+            state = load_file(str(path), device=map_location)
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{model_id} has no {hub.WEIGHTS_NAME}") from None
+        except (SafetensorError, OSError, ValueError) as err:
+            raise ValueError(f"{path} is not a readable safetensors file (corrupt or truncated): {err}") from err
+        policy.load_strict(state, source=str(path))
+        card = Path(model_id) / "README.md"
+        policy.model_card = card.read_text() if card.exists() else ""
+        return policy.eval()
+
+    def load_strict(self, state: dict[str, torch.Tensor], source: str = "state dict") -> None:
+        """Load weights; missing, unexpected or mis-shaped tensors are a clear error."""
+        own = self.state_dict()
+        missing = sorted(set(own) - set(state))
+        unexpected = sorted(set(state) - set(own))
+        if missing or unexpected:
+            raise ValueError(f"{source} does not match {type(self).__name__}({self.config.model_type}): "
+                             f"missing weights {missing[:8]}{' ...' if len(missing) > 8 else ''}, "
+                             f"unexpected weights {unexpected[:8]}{' ...' if len(unexpected) > 8 else ''}")
+        wrong = [f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape]
+        if wrong:
+            raise ValueError(f"{source} has tensors of the wrong shape for this config (file vs model): {wrong[:5]}")
+        self.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()}, strict=True)
+
+    def num_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters())
+
+    def extra_repr(self) -> str:
+        return f"{self.config.model_type} {self.config.domain}: {self.num_parameters():,} parameters"
+
+
+def to_tensor(x: Any) -> torch.Tensor:
+    return torch.as_tensor(np.asarray(x, dtype=np.float32))

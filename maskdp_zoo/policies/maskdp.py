@@ -1,0 +1,179 @@
+"""The MaskDP policy: pretraining batches, `inpaint`, and goal/multigoal/prompt acting as inpainting.
+
+- Goal reaching: the current state at step 0, the goal at step g (its time left, less
+  `goal_slack`), every other state and all actions masked; inpaint and take action 0.
+- Multi-goal: the same with every remaining goal placed at its own step (foresight).
+- Prompting: the last C observed state-action pairs plus the current state are visible;
+  the future is masked; take the action at the current step.
+
+`mode="closed-loop"` re-plans every step with the remaining budget; `mode="open-loop"`
+executes the plan's actions in order and only re-plans once they run out.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from maskdp_zoo.models.configs import MaskDPConfig
+from maskdp_zoo.models.maskdp import MaskDPModel
+from maskdp_zoo.policies.base import Policy, to_tensor
+
+MODES = ("closed-loop", "open-loop")
+
+
+class MaskDP(Policy):
+    """Masked decision prediction (Liu et al., NeurIPS 2022)."""
+
+    config_class = MaskDPConfig
+    supported_kinds = ("goal", "multigoal", "prompt")
+
+    def __init__(self, config: MaskDPConfig):
+        super().__init__(config)
+        if self.config.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}; got {self.config.mode!r}")
+        self.model = MaskDPModel(self.config)
+
+    @property
+    def mode(self) -> str:
+        return self.config.mode
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        if value not in MODES:
+            raise ValueError(f"mode must be one of {MODES}; got {value!r}")
+        self.config.mode = value
+        self.reset()
+
+    # ------------------------------------------------------------------ pretraining
+    def sample_batch(self, dataset, batch_size, rng):
+        T = self.config.context
+        states, actions = dataset.sample(batch_size, T, rng)
+        return {"states": to_tensor(states), "actions": to_tensor(actions),
+                "visible": self.model.random_masking(batch_size, T, rng)}
+
+    def forward(self, batch):
+        states = self.normalize(batch["states"])  # [B, T, D]
+        pred_states, pred_actions = self.model(states, batch["actions"], batch["visible"])
+        return self.model.forward_loss(states, batch["actions"], pred_states, pred_actions)
+
+    # ------------------------------------------------------------------ inpainting
+    @torch.no_grad()
+    def inpaint(self, states, actions, state_mask, action_mask, length=None):
+        """Complete a trajectory. states [T, D] or [B, T, D] in the simulator's units, actions
+        [.., T, A]; state_mask / action_mask [.., T] bool, True = known (unknown values are
+        ignored). `length` [B] optionally marks how many steps of each row exist.
+        Returns (states, actions) as numpy, known entries as given, the rest predicted."""
+        states, actions = np.asarray(states, np.float32), np.asarray(actions, np.float32)
+        state_mask, action_mask = np.asarray(state_mask, bool), np.asarray(action_mask, bool)
+        single = states.ndim == 2
+        if single:
+            states, actions, state_mask, action_mask = states[None], actions[None], state_mask[None], action_mask[None]
+        B, T = states.shape[:2]
+        if states.shape[2] != self.config.obs_dim or actions.shape != (B, T, self.config.action_dim):
+            raise ValueError(f"inpaint needs states [B, T, {self.config.obs_dim}] and actions [B, T, "
+                             f"{self.config.action_dim}]; got {states.shape} and {actions.shape}")
+        if state_mask.shape != (B, T) or action_mask.shape != (B, T):
+            raise ValueError(f"masks must be [B, T] = {(B, T)}; got {state_mask.shape} and {action_mask.shape}")
+        if not (state_mask.any(1) | action_mask.any(1)).all():
+            raise ValueError("every row needs at least one known state or action to inpaint from")
+        for name, x, m in (("states", states, state_mask), ("actions", actions, action_mask)):
+            if not np.all(np.isfinite(x[m])):
+                raise ValueError(f"known {name} contain NaN or inf")
+        s = self.normalize(to_tensor(np.where(state_mask[..., None], states, 0.0)))
+        lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
+        pred_s, pred_a = self.model.inpaint(s, to_tensor(actions), torch.from_numpy(state_mask),
+                                            torch.from_numpy(action_mask), lengths)
+        out_s = np.where(state_mask[..., None], states, self.unnormalize(pred_s).numpy())
+        out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
+        return (out_s[0], out_a[0]) if single else (out_s, out_a)
+
+    def _inpaint_queries(self, queries: list[dict]) -> list[np.ndarray]:
+        """Run many queries of different lengths; returns each query's action plan [L, A].
+
+        Queries within the trained context share one padded batch (padding is kept out of
+        attention, so results equal one-by-one runs). Longer queries interpolate the
+        positional table to their own length, so they are grouped by length."""
+        D, A = self.config.obs_dim, self.config.action_dim
+        groups: dict[int, list[int]] = {}
+        for i, q in enumerate(queries):
+            L = len(q["state_mask"])
+            groups.setdefault(0 if L <= self.config.context else L, []).append(i)
+        plans: list[np.ndarray] = [None] * len(queries)  # type: ignore[list-item]
+        for key, idx in groups.items():
+            L = max(len(queries[i]["state_mask"]) for i in idx)
+            S, Ac = np.zeros((len(idx), L, D), np.float32), np.zeros((len(idx), L, A), np.float32)
+            sm, am = np.zeros((len(idx), L), bool), np.zeros((len(idx), L), bool)
+            lengths = np.zeros(len(idx), np.int64)
+            for r, i in enumerate(idx):
+                q = queries[i]
+                n = len(q["state_mask"])
+                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n], lengths[r] = q["states"], q["actions"], q["state_mask"], q["action_mask"], n
+            _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
+            for r, i in enumerate(idx):
+                plans[i] = acts[r, :lengths[r]]
+        return plans
+
+    # ------------------------------------------------------------------ acting
+    def _empty(self, L):
+        D, A = self.config.obs_dim, self.config.action_dim
+        return {"states": np.zeros((L, D), np.float32), "actions": np.zeros((L, A), np.float32),
+                "state_mask": np.zeros(L, bool), "action_mask": np.zeros(L, bool)}
+
+    def _goal_query(self, state, goals, time_left):
+        """Current state at step 0, each goal at its step; returns (query, steps until the last goal)."""
+        slack = self.config.goal_slack
+        steps, last = [], 0
+        for t in time_left:
+            p = max(int(t) - slack, 1, last + 1)
+            steps.append(p)
+            last = p
+        q = self._empty(last + 1)
+        q["states"][0], q["state_mask"][0] = state, True
+        for g, p in zip(goals, steps):
+            q["states"][p], q["state_mask"][p] = g, True
+        return q, last
+
+    def _prompt_query(self, state, hist_obs, hist_act, time_left):
+        C = len(hist_obs)
+        L = max(C + 2, min(self.config.context, C + 1 + int(time_left)))
+        q = self._empty(L)
+        q["states"][:C], q["actions"][:C] = hist_obs, hist_act
+        q["state_mask"][:C + 1], q["action_mask"][:C] = True, True
+        q["states"][C] = state
+        return q, C
+
+    def _act_batch(self, obs, kind):
+        N = len(obs["observation"])
+        actions = np.zeros((N, self.config.action_dim), np.float32)
+        queries, owners = [], []
+        for i in range(N):
+            tl = obs["time_left"][i]
+            mem = self._memory_of(i, float(tl.max()) if tl.size else None)
+            if self.mode == "open-loop" and mem.get("queue"):
+                continue
+            if kind == "prompt":
+                if "hist_obs" not in mem:
+                    mem["hist_obs"] = list(obs["prompt_observations"][i])
+                    mem["hist_act"] = list(obs["prompt_actions"][i])
+                q, first = self._prompt_query(obs["observation"][i], mem["hist_obs"], mem["hist_act"], tl[0])
+            elif kind == "multigoal":
+                left = tl > 0
+                q, last = self._goal_query(obs["observation"][i], obs["goals"][i][left], tl[left])
+                first = 0
+            else:
+                q, last = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl)
+                first = 0
+            queries.append(q)
+            owners.append((i, first))
+        for (i, first), plan in zip(owners, self._inpaint_queries(queries)):
+            end = len(plan) - 1 if kind != "prompt" else len(plan)
+            self._memory[i]["queue"] = list(plan[first:max(end, first + 1)])
+        for i in range(N):
+            mem = self._memory[i]
+            actions[i] = mem["queue"].pop(0)
+            if self.mode == "closed-loop":
+                mem["queue"] = []
+            if kind == "prompt":  # slide the prompt window over what was just done
+                mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i]])[1:]
+                mem["hist_act"] = (mem["hist_act"] + [actions[i]])[1:]
+        return actions

@@ -1,0 +1,183 @@
+"""Policies load strictly, save/reload identically, act on every env kind, single or batched."""
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file, save_file
+
+import maskdp_zoo
+from maskdp_zoo import GPT, GoalGPT, GoalMLP, MaskDP, preset
+
+WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
+
+
+def tiny(cls, **fields):
+    torch.manual_seed(0)
+    return cls(preset(cls.config_class().model_type, "tiny", **{**WALKER, **fields}))
+
+
+def rollout(policy, env, index, vector=False):
+    """Return (actions taken, final info) of one episode on a suite entry."""
+    policy.reset()
+    obs, info = env.reset(options={"index": index})
+    actions, done = [], False
+    while not done:
+        a = policy.act(obs)
+        actions.append(a)
+        obs, r, term, trunc, info = env.step(a)
+        done = term or trunc
+    return np.stack(actions), info
+
+
+@pytest.mark.parametrize("cls,kinds", [(MaskDP, ["goal", "multigoal", "prompt"]), (GoalMLP, ["goal", "multigoal"]),
+                                       (GoalGPT, ["goal", "multigoal"]), (GPT, ["prompt"])])
+def test_policies_act_in_their_envs_and_batched_matches_single(cls, kinds, suite_paths):
+    """A batch of 3 envs gets the actions that 3 single-env copies give on the same observations."""
+    policy = tiny(cls)
+    singles = [tiny(cls) for _ in range(3)]  # same seed, same weights
+    for kind in kinds:
+        path = suite_paths[("walker", "walk", kind)]
+        env = gym.make(f"maskdp/walker-walk-{kind}-v0", suite=path)
+        actions, info = rollout(policy, env, 0)
+        assert np.all(np.abs(actions) <= 1) and actions.dtype == np.float32
+        venv = gym.vector.SyncVectorEnv([lambda: gym.make(f"maskdp/walker-walk-{kind}-v0", suite=path)] * 3)
+        venv.reset(seed=0)
+        obs = {}
+        for i, e in enumerate(venv.envs):  # three different entries, one per sub-env
+            obs_i, _ = e.reset(options={"index": i})
+            for k, v in obs_i.items():
+                obs.setdefault(k, np.zeros((3,) + v.shape, v.dtype))[i] = v
+        policy.reset()
+        for p in singles:
+            p.reset()
+        state = None
+        for t in range(15):
+            a, state = policy.predict(obs, state, episode_start=np.full(3, t == 0))
+            assert a.shape == (3, 6) and a.dtype == np.float32
+            for i, p in enumerate(singles):
+                np.testing.assert_allclose(a[i], p.act({k: v[i] for k, v in obs.items()}), atol=1e-5)
+            obs, *_ = venv.step(a)
+
+
+@pytest.mark.parametrize("mode", ["closed-loop", "open-loop"])
+def test_maskdp_modes_plan_and_queue(mode, suite_paths):
+    policy = tiny(MaskDP, mode=mode)
+    env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
+    actions, info = rollout(policy, env, 0)
+    assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
+    if mode == "open-loop":  # the first plan is executed as planned
+        obs, info0 = env.reset(options={"index": 0})
+        q = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])[0]
+        plan = policy.inpaint(q["states"], q["actions"], q["state_mask"], q["action_mask"])[1]
+        np.testing.assert_allclose(actions[: len(plan) - 1], plan[:-1], atol=1e-5)
+
+
+def test_inpaint_keeps_known_tokens_and_interpolates_long_queries():
+    policy = tiny(MaskDP)
+    rng = np.random.default_rng(0)
+    T = 40  # longer than the trained context (16): the positional table is interpolated
+    states, actions = rng.normal(size=(T, 24)).astype(np.float32), rng.uniform(-1, 1, (T, 6)).astype(np.float32)
+    sm, am = np.zeros(T, bool), np.zeros(T, bool)
+    sm[[0, 10, 39]] = True
+    am[:3] = True
+    s, a = policy.inpaint(states, actions, sm, am)
+    assert s.shape == (T, 24) and a.shape == (T, 6)
+    np.testing.assert_array_equal(s[sm], states[sm])
+    np.testing.assert_array_equal(a[am], actions[am])
+    assert not np.allclose(s[~sm], 0)
+    with pytest.raises(ValueError, match="at least one known"):
+        policy.inpaint(states, actions, np.zeros(T, bool), np.zeros(T, bool))
+    with pytest.raises(ValueError, match=r"states \[B, T, 24\]"):
+        policy.inpaint(states[:, :5], actions, sm, am)
+
+
+@pytest.mark.parametrize("cls", [MaskDP, GoalMLP, GoalGPT, GPT])
+def test_save_then_reload_by_path_and_bundled_name_acts_identically(cls, tmp_path, monkeypatch, suite_paths):
+    policy = tiny(cls)
+    kind = "prompt" if cls is GPT else "goal"
+    name = f"{policy.config.model_type}-walker-test"
+    policy.save_pretrained(tmp_path / name)
+    files = sorted(p.name for p in (tmp_path / name).iterdir())
+    assert files == ["README.md", "config.json", "model.safetensors"]
+    assert json.loads((tmp_path / name / "config.json").read_text())["model_type"] == policy.config.model_type
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    by_path = cls.from_pretrained(tmp_path / name)
+    by_name = maskdp_zoo.from_pretrained(name)
+    assert type(by_name) is cls
+    assert name in [m["name"] for m in maskdp_zoo.list_models()]
+    env = gym.make(f"maskdp/walker-walk-{kind}-v0", suite=suite_paths[("walker", "walk", kind)])
+    ref = rollout(policy, env, 1)[0]
+    np.testing.assert_array_equal(rollout(by_path, env, 1)[0], ref)
+    np.testing.assert_array_equal(rollout(by_name, env, 1)[0], ref)
+
+
+def test_overrides_and_fp16_storage(tmp_path):
+    policy = tiny(MaskDP)
+    policy.save_pretrained(tmp_path / "m")
+    assert MaskDP.from_pretrained(tmp_path / "m", mode="open-loop").mode == "open-loop"
+    with pytest.raises(ValueError, match="unknown override"):
+        MaskDP.from_pretrained(tmp_path / "m", colour="red")
+    policy.save_dtype = torch.float16
+    policy.save_pretrained(tmp_path / "half")
+    assert load_file(str(tmp_path / "half" / "model.safetensors"))["model.state_embed.weight"].dtype == torch.float16
+    back = MaskDP.from_pretrained(tmp_path / "half")
+    assert back.model.state_embed.weight.dtype == torch.float32
+    torch.testing.assert_close(back.model.state_embed.weight, policy.model.state_embed.weight, atol=1e-3, rtol=1e-3)
+
+
+def test_strict_loading_errors(tmp_path, monkeypatch):
+    policy = tiny(MaskDP)
+    policy.save_pretrained(tmp_path / "m")
+    weights = load_file(str(tmp_path / "m" / "model.safetensors"))
+    # missing and unexpected weights
+    extra = dict(weights, **{"model.bogus": torch.zeros(3)})
+    del extra["model.mask_token"]
+    save_file(extra, str(tmp_path / "m" / "model.safetensors"))
+    with pytest.raises(ValueError, match=r"missing weights \['model.mask_token'\].*unexpected weights \['model.bogus'\]"):
+        MaskDP.from_pretrained(tmp_path / "m")
+    # a config of another class
+    with pytest.raises(ValueError, match="model_type 'maskdp'; expected 'goal-gpt'"):
+        GoalGPT.from_pretrained(tmp_path / "m")
+    # corrupt / truncated weights
+    policy.save_pretrained(tmp_path / "c")
+    raw = (tmp_path / "c" / "model.safetensors").read_bytes()
+    (tmp_path / "c" / "model.safetensors").write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        MaskDP.from_pretrained(tmp_path / "c")
+    # shapes that don't match the config
+    cfg = json.loads((tmp_path / "c" / "config.json").read_text())
+    policy.save_pretrained(tmp_path / "s")
+    (tmp_path / "s" / "config.json").write_text(json.dumps(dict(cfg, width=64)))
+    with pytest.raises(ValueError, match="wrong shape"):
+        MaskDP.from_pretrained(tmp_path / "s")
+    # an unknown name while offline lists what is available
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    monkeypatch.setattr("huggingface_hub.constants.HF_HUB_OFFLINE", True)
+    with pytest.raises(ValueError, match=r"unknown model 'org/no-such-model'.*offline.*Available bundled models: .*m, s"):
+        maskdp_zoo.from_pretrained("org/no-such-model")
+    with pytest.raises(ValueError, match=r"unknown model 'maskdp-nowhere'.*Available bundled models"):
+        maskdp_zoo.from_pretrained("maskdp-nowhere")
+
+
+def test_bad_observations_get_clear_errors(suite_paths):
+    policy = tiny(MaskDP)
+    env = gym.make("maskdp/quadruped-walk-goal-v0", suite=suite_paths[("quadruped", "walk", "goal")])
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(78,\).*walker.*expects \(24,\)"):
+        policy.act(obs)
+    with pytest.raises(ValueError, match="checkpoint was trained on walker"):
+        policy.check_env(env)
+    walker = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
+    obs, _ = walker.reset(seed=0)
+    obs["observation"][3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        policy.act(obs)
+    with pytest.raises(ValueError, match="Dict observations"):
+        policy.act(np.zeros(24, np.float32))
+    gpt = tiny(GPT)
+    with pytest.raises(ValueError, match=r"GPT acts in \['prompt'\] envs.*goal env"):
+        gpt.act(walker.reset(seed=0)[0])
