@@ -1,0 +1,205 @@
+"""`fit`: the one training loop every policy shares (single process or DDP under torchrun)."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from tqdm.auto import tqdm
+
+from maskdp_zoo.models.configs import TrainConfig
+from maskdp_zoo.training.checkpoint import load_training_state, save_training_state
+
+_ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for an exact resume
+
+
+def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weight_decay=None, seed=None,
+        run_dir=None, log_every=None, checkpoint_every=None, resume=True, progress=True,
+        config: TrainConfig | None = None, tensorboard=False, stop_after=None, device=None) -> dict:
+    """Train `policy` on `dataset` with Adam; returns {"history", "final", "step", "run_dir"}.
+
+    Arguments left as None come from `config` (a `TrainConfig`, default `TrainConfig()`):
+    steps: total optimizer steps (counting those of a resumed run). batch_size: the *global*
+    batch; under DDP each of the W processes trains on its contiguous slice of B/W rows.
+    lr, betas: Adam's; weight_decay > 0 switches to AdamW. seed: seeds torch and the one
+    `np.random.default_rng(seed)` every batch is drawn from. log_every: a row of log means
+    (step, the policy's logs, lr, wall_time_s) every this many steps and at the end.
+    checkpoint_every: steps between training-state checkpoints (see `training.checkpoint`).
+
+    run_dir: where ``log.csv``, checkpoints, ``final/`` (`save_pretrained`) and, with
+    `tensorboard=True` (if installed), ``tb/`` go; None trains without writing anything.
+    resume: continue from run_dir's last checkpoint, bit for bit as if never stopped; log.csv
+    is cut back to that checkpoint and appended to. progress: a tqdm bar with the loss.
+    stop_after: return after this global step as if killed (nothing saved past the last
+    checkpoint); for tests. device: "cpu", "cuda", ... (default: where the policy is, or
+    cuda:LOCAL_RANK under torchrun with CUDA).
+
+    DDP: if torch.distributed is initialised, or torchrun set RANK/WORLD_SIZE (then the
+    group is created here: NCCL on CUDA, gloo on CPU), the policy is wrapped in
+    DistributedDataParallel. Every rank draws the same global batch from the same rng, so a
+    W-process run equals a 1-process run with the same batch_size up to float rounding. Only
+    rank 0 writes; all ranks read run_dir to resume, so it must be on a shared filesystem.
+    """
+    given = dict(steps=steps, batch_size=batch_size, lr=lr, betas=betas, weight_decay=weight_decay, seed=seed,
+                 log_every=log_every, checkpoint_every=checkpoint_every)
+    cfg = dataclasses.replace(config or TrainConfig(), **{k: v for k, v in given.items() if v is not None})
+    if cfg.steps < 0 or cfg.batch_size < 1 or cfg.log_every < 1 or cfg.checkpoint_every < 1:
+        raise ValueError(f"need steps >= 0 and batch_size, log_every, checkpoint_every >= 1; got {cfg}")
+    rank, world, device, created = _distributed(policy, device)
+    if cfg.batch_size % world:
+        raise ValueError(f"batch_size {cfg.batch_size} must divide evenly over {world} processes")
+    run_dir = Path(run_dir) if run_dir is not None else None
+    was_training = policy.training
+    policy.to(device).train()
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    opt_cls, extra = (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
+    optimizer = opt_cls(policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), **extra)
+    train_args = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items() if k in _ARGS}
+
+    step, history, accum, wall = 0, [], {}, 0.0
+    meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
+    if meta is not None:
+        step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
+        changed = {k: (meta["train_args"].get(k), v) for k, v in train_args.items() if meta["train_args"].get(k) != v}
+        if changed:
+            warnings.warn(f"resuming {run_dir} with changed arguments (checkpoint, now): {changed}; not an exact resume", stacklevel=2)
+    elif bool((policy.state_std == 1).all()) and bool((policy.state_mean == 0).all()):
+        policy.set_normalization(dataset.state_stats())
+    model = policy
+    if world > 1:
+        model = torch.nn.parallel.DistributedDataParallel(policy, device_ids=[device.index] if device.type == "cuda" else None)
+
+    writes = rank == 0 and run_dir is not None
+    log_path = run_dir / "log.csv" if writes else None
+    writer = None
+    if writes:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        _rewrite_log(log_path, history)
+        if tensorboard:
+            writer = _tensorboard(run_dir / "tb", purge_step=step + 1 if step else None)
+    bar = tqdm(total=cfg.steps, initial=step, disable=not progress or rank != 0, desc=f"fit {type(policy).__name__}",
+               dynamic_ncols=True)
+    start = time.perf_counter()
+    try:
+        while step < cfg.steps:
+            batch = _shard(policy.sample_batch(dataset, cfg.batch_size, rng), rank, world, cfg.batch_size, device)
+            loss, logs = model(batch)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            step += 1
+            for k, v in {"n": 1.0, **logs}.items():
+                accum[k] = accum.get(k, 0.0) + float(v)
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(logs['loss'] if 'loss' in logs else loss.item()):.4f}", refresh=False)
+            if step % cfg.log_every == 0 or step == cfg.steps:
+                row = {"step": step, **_means(accum, world, device), "lr": cfg.lr,
+                       "wall_time_s": round(wall + time.perf_counter() - start, 3)}
+                history.append(row)
+                accum = {}
+                if writes:
+                    _append_log(log_path, row)
+                if writer is not None:
+                    for k, v in row.items():
+                        if k != "step":
+                            writer.add_scalar(f"train/{k}", v, step)
+            if writes and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
+                save_training_state(run_dir, step, policy, optimizer, rng, extra={
+                    "history": history, "log_accum": accum, "train_args": train_args, "world_size": world,
+                    "wall_time_s": wall + time.perf_counter() - start})
+            if stop_after is not None and step >= stop_after:
+                break
+        if writes and step >= cfg.steps:
+            policy.save_pretrained(run_dir / "final")
+        if world > 1:
+            dist.barrier()
+    finally:
+        bar.close()
+        if writer is not None:
+            writer.close()
+        policy.train(was_training)
+        if created:
+            dist.destroy_process_group()
+    return {"history": history, "final": history[-1] if history else {}, "step": step,
+            "run_dir": str(run_dir) if run_dir is not None else None}
+
+
+def _distributed(policy, device):
+    """(rank, world size, device, whether this call created the process group)."""
+    created = False
+    env_world = int(os.environ.get("WORLD_SIZE", "1"))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    if device is None:
+        device = "cuda" if env_world > 1 and torch.cuda.is_available() else next(policy.parameters()).device
+    device = torch.device(device)
+    if device.type == "cuda" and device.index is None:
+        device = torch.device("cuda", local if env_world > 1 else torch.cuda.current_device())
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    if not dist.is_initialized() and env_world > 1 and "RANK" in os.environ:
+        dist.init_process_group("nccl" if device.type == "cuda" else "gloo")
+        created = True
+    if not dist.is_initialized():
+        return 0, 1, device, created
+    return dist.get_rank(), dist.get_world_size(), device, created
+
+
+def _shard(batch, rank, world, batch_size, device):
+    """This rank's contiguous slice of every tensor (all of it in one process), on `device`."""
+    per = batch_size // world
+    out = {}
+    for k, v in batch.items():
+        if v.shape[0] != batch_size:
+            raise ValueError(f"sample_batch returned {k!r} with first dim {v.shape[0]}, not the batch size {batch_size}")
+        out[k] = v[rank * per:(rank + 1) * per].to(device, non_blocking=True)
+    return out
+
+
+def _means(accum, world, device):
+    """Per-key means since the last log row, averaged over ranks ("loss" first)."""
+    n = accum.get("n", 1.0)
+    keys = sorted((k for k in accum if k != "n"), key=lambda k: (k != "loss", k))
+    values = torch.tensor([accum[k] / n for k in keys], dtype=torch.float64)
+    if world > 1:
+        on = device if dist.get_backend() == "nccl" else torch.device("cpu")
+        values = values.to(on)
+        dist.all_reduce(values)
+        values = values.cpu() / world
+    return {k: float(v) for k, v in zip(keys, values)}
+
+
+def _rewrite_log(path: Path, rows) -> None:
+    """log.csv as the rows up to the resumed checkpoint (drops rows logged after it)."""
+    path.unlink(missing_ok=True)
+    for row in rows:
+        _append_log(path, row)
+
+
+def _append_log(path: Path, row) -> None:
+    new = not path.exists() or path.stat().st_size == 0
+    if new:
+        fields = list(row)
+    else:
+        with open(path, newline="") as f:
+            fields = next(csv.reader(f))
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def _tensorboard(log_dir, purge_step):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        warnings.warn("tensorboard=True but tensorboard is not installed; logging to log.csv only", stacklevel=3)
+        return None
+    return SummaryWriter(str(log_dir), purge_step=purge_step)

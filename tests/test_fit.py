@@ -1,0 +1,198 @@
+"""`fit`: learning, determinism, exact resume, DDP equivalence, pickle-free checkpoints."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from safetensors import safe_open
+from safetensors.torch import load_file
+
+from maskdp_zoo.data import TrajectoryDataset, collect
+from maskdp_zoo.models.configs import TrainConfig, preset
+from maskdp_zoo.policies import POLICY_CLASSES, MaskDP
+from maskdp_zoo.training import fit, read_training_state
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_ddp.py"
+FAST = dict(batch_size=16, lr=1e-3, progress=False)
+
+
+@pytest.fixture(scope="module")
+def data_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fit-walker")
+    collect("maskdp/walker-walk-v0", "random", 2, 0.0, 0, d, progress=False)
+    return d
+
+
+@pytest.fixture(scope="module")
+def dataset(data_dir):
+    return TrajectoryDataset.from_directories(data_dir)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def make_policy(seed=0):
+    torch.manual_seed(seed)
+    return MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker"))  # context 16
+
+
+def weights(policy):
+    return {k: v.detach().clone() for k, v in policy.state_dict().items()}
+
+
+def log_rows(run_dir):
+    with open(Path(run_dir) / "log.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_loss_decreases_and_saves_final(dataset, tmp_path):
+    policy = make_policy()
+    out = fit(policy, dataset, steps=200, log_every=5, checkpoint_every=100, run_dir=tmp_path, **FAST)
+    losses = [row["loss"] for row in out["history"]]
+    assert len(losses) == 40 and out["step"] == 200
+    first, last = np.mean(losses[:10]), np.mean(losses[-10:])
+    assert last < 0.85 * first, f"loss did not go down: first 10 logs {first:.3f}, last 10 {last:.3f}"
+    assert not torch.all(policy.state_std == 1), "fit should set the normalisation from the dataset"
+    np.testing.assert_allclose(policy.state_mean.numpy(), dataset.state_stats().mean, rtol=1e-6)
+    rows = log_rows(tmp_path)
+    assert list(rows[0]) == ["step", "loss", "action_loss", "state_loss", "lr", "wall_time_s"]
+    assert [float(r["loss"]) for r in rows] == pytest.approx(losses)
+    reloaded = MaskDP.from_pretrained(tmp_path / "final")
+    for k, v in policy.state_dict().items():
+        assert torch.equal(reloaded.state_dict()[k], v), k
+
+
+def test_same_seed_same_weights(dataset):
+    runs = {}
+    for name, seed in (("a", 0), ("b", 0), ("c", 1)):
+        policy = make_policy()
+        fit(policy, dataset, steps=25, seed=seed, log_every=5, **FAST)
+        runs[name] = weights(policy)
+    assert all(torch.equal(runs["a"][k], runs["b"][k]) for k in runs["a"])
+    assert not all(torch.equal(runs["a"][k], runs["c"][k]) for k in runs["a"])
+
+
+def test_resume_after_interrupt_is_exact(dataset, tmp_path):
+    args = dict(steps=40, log_every=5, checkpoint_every=10, **FAST)
+    whole = make_policy()
+    fit(whole, dataset, run_dir=tmp_path / "whole", **args)
+
+    out = fit(make_policy(), dataset, run_dir=tmp_path / "cut", stop_after=27, **args)  # "killed" at 27
+    assert out["step"] == 27
+    assert read_training_state(tmp_path / "cut")[1]["step"] == 20
+    assert [int(r["step"]) for r in log_rows(tmp_path / "cut")] == [5, 10, 15, 20, 25]
+    assert not (tmp_path / "cut" / "final").exists()
+
+    resumed = make_policy(seed=123)  # a new process: fresh weights, all state comes from the checkpoint
+    out = fit(resumed, dataset, run_dir=tmp_path / "cut", **args)
+    assert out["step"] == 40
+    for k, v in whole.state_dict().items():
+        assert torch.equal(resumed.state_dict()[k], v), k
+    rows, ref = log_rows(tmp_path / "cut"), log_rows(tmp_path / "whole")
+    assert [int(r["step"]) for r in rows] == list(range(5, 41, 5))  # one row per logged step
+    assert [r["loss"] for r in rows] == [r["loss"] for r in ref]
+    assert [r["step"] for r in out["history"]] == list(range(5, 41, 5))
+
+    again = make_policy(seed=7)  # resuming a finished run changes nothing
+    assert fit(again, dataset, run_dir=tmp_path / "cut", **args)["step"] == 40
+    assert all(torch.equal(again.state_dict()[k], v) for k, v in whole.state_dict().items())
+    assert len(log_rows(tmp_path / "cut")) == 8
+
+
+def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):
+    fit(make_policy(), dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, stop_after=11, **FAST)
+    meta = json.loads((tmp_path / "checkpoint.json").read_text())
+    assert meta["step"] == 10 and meta["numpy_rng"]["bit_generator"] == "PCG64"
+    assert sorted(p.name for p in tmp_path.glob("checkpoint-*")) == [meta["tensors"]]  # old ones removed
+    with safe_open(str(tmp_path / meta["tensors"]), framework="pt") as f:
+        keys = set(f.keys())
+        assert f.get_tensor("rng.torch").dtype == torch.uint8
+    policy = make_policy()
+    for name, _ in policy.named_parameters():
+        assert {f"model.{name}", f"optim.{name}.exp_avg", f"optim.{name}.exp_avg_sq", f"optim.{name}.step"} <= keys
+    assert {"model.state_mean", "model.state_std"} <= keys
+
+    def refuse(*a, **k):
+        raise AssertionError("a checkpoint was unpickled")
+
+    for mod, fn in ((torch, "load"), (pickle, "load"), (pickle, "loads")):
+        monkeypatch.setattr(mod, fn, refuse)
+    fit(policy, dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, **FAST)  # resumes from 10
+    for path in tmp_path.rglob("*"):
+        if path.is_file():
+            head = path.read_bytes()[:2]
+            assert head[:1] != b"\x80" and head != b"PK", f"{path.name} looks like a pickle / torch.save zip"
+            if path.suffix == ".safetensors":
+                load_file(str(path))
+            elif path.suffix == ".json":
+                json.loads(path.read_text())
+
+
+@pytest.mark.parametrize("model_type", sorted(POLICY_CLASSES))
+def test_every_policy_trains_and_resumes(model_type, dataset, tmp_path):
+    def make():
+        torch.manual_seed(0)
+        return POLICY_CLASSES[model_type](preset(model_type, "tiny", obs_dim=24, action_dim=6, domain="walker"))
+
+    args = dict(steps=6, log_every=2, checkpoint_every=2, **FAST)
+    whole, cut = make(), make()
+    fit(whole, dataset, run_dir=tmp_path / "whole", **args)
+    fit(cut, dataset, run_dir=tmp_path / "cut", stop_after=5, **args)
+    resumed = make()
+    fit(resumed, dataset, run_dir=tmp_path / "cut", **args)
+    assert all(torch.equal(resumed.state_dict()[k], v) for k, v in whole.state_dict().items())
+    assert [int(r["step"]) for r in log_rows(tmp_path / "cut")] == [2, 4, 6]
+
+
+def test_config_and_arguments(dataset):
+    out = fit(make_policy(), dataset, config=TrainConfig(steps=4, batch_size=8, log_every=2, seed=3), steps=6,
+              progress=False)
+    assert out["step"] == 6 and [r["step"] for r in out["history"]] == [2, 4, 6]
+    assert out["final"]["lr"] == TrainConfig().lr
+
+
+def _torchrun(*args):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", str(EXAMPLE),
+           "--threads", "1", "--no-progress", *map(str, args)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+
+
+def test_ddp_two_processes_match_one(data_dir, dataset, tmp_path):
+    """2 gloo processes x 8 rows = 1 process x 16 rows, including a resume under DDP."""
+    common = ["--data", data_dir, "--run-dir", tmp_path / "ddp", "--batch-size", 16, "--lr", 1e-3, "--seed", 0,
+              "--log-every", 5, "--checkpoint-every", 5]
+    _torchrun(*common, "--steps", 10)
+    _torchrun(*common, "--steps", 20)  # resumes from step 10 on both ranks
+    single = make_policy()
+    history = fit(single, dataset, steps=20, seed=0, log_every=5, **FAST)["history"]
+    ddp = MaskDP.from_pretrained(tmp_path / "ddp" / "final")
+
+    # Entries whose true gradient is zero (the attention *key* biases: softmax ignores them) get
+    # gradients of pure rounding noise, which Adam scales up to +-lr steps; leave those out.
+    probe = make_policy()
+    probe.set_normalization(dataset.state_stats())
+    loss, _ = probe(probe.sample_batch(dataset, 16, np.random.default_rng(0)))
+    loss.backward()
+    null = {n: p.grad.abs() < 1e-9 for n, p in probe.named_parameters()}
+    assert sum(int(m.sum()) for m in null.values()) < 0.05 * probe.num_parameters()
+    for k, v in single.state_dict().items():
+        keep = ~null[k] if k in null else torch.ones_like(v, dtype=torch.bool)
+        torch.testing.assert_close(ddp.state_dict()[k][keep], v[keep], atol=1e-5, rtol=0, msg=k)
+    rows = log_rows(tmp_path / "ddp")
+    assert [int(r["step"]) for r in rows] == [5, 10, 15, 20]
+    np.testing.assert_allclose([float(r["loss"]) for r in rows], [r["loss"] for r in history], atol=1e-5)
