@@ -32,8 +32,9 @@ class GoalReachingEnv(SuiteEnv):
     kind = "goal"
     explicit_keys = ("goal", "budget")
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, **render_kwargs):
-        super().__init__(domain, task, suite, render_mode, **render_kwargs)
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
+                 **render_kwargs):
+        super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         d = self.spec_info.obs_dim
         box = spaces.Box(-np.inf, np.inf, (d,), np.float32)
         self.max_budget = int(max(self.suite.arrays["budget"].max(), 1))

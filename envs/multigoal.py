@@ -34,8 +34,9 @@ class MultiGoalEnv(SuiteEnv):
     kind = "multigoal"
     explicit_keys = ("goals", "budgets")
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, **render_kwargs):
-        super().__init__(domain, task, suite, render_mode, **render_kwargs)
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
+                 **render_kwargs):
+        super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         d = self.spec_info.obs_dim
         self.num_goals = int(self.suite.arrays["goal_obs"].shape[1])
         box = spaces.Box(-np.inf, np.inf, (d,), np.float32)

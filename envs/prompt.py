@@ -33,8 +33,8 @@ class PromptEnv(SuiteEnv):
     explicit_keys = ("prompt_observations", "prompt_actions")
 
     def __init__(self, domain: str, task: str, suite=None, horizon: int = 60, render_mode: str | None = None,
-                 **render_kwargs):
-        super().__init__(domain, task, suite, render_mode, **render_kwargs)
+                 order=None, **render_kwargs):
+        super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive int (the paper uses 20, 40, 60); got {horizon!r}")
         self.horizon = int(horizon)

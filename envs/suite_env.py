@@ -14,13 +14,16 @@ class SuiteEnv(gym.Env):
 
     reset(seed=s) picks suite entry `np_random.integers(len(suite))`, so the same seed gives
     the same entry; `options={"index": i}` picks entry i; `options` holding all of
-    `explicit_keys` (and "physics") describes an entry directly.
+    `explicit_keys` (and "physics") describes an entry directly. With `order=[i, j, ...]`,
+    a reset without options visits those entries in turn (cycling), which is how a vector
+    env with autoreset walks through a suite deterministically.
     """
 
     kind = ""
     explicit_keys: tuple[str, ...] = ()
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, **render_kwargs):
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
+                 **render_kwargs):
         self.task_env = DMControlEnv(domain, task, render_mode=render_mode, **render_kwargs)
         self.spec_info = self.task_env.spec_info
         self.suite = resolve_suite(suite, domain, task, self.kind)
@@ -29,6 +32,12 @@ class SuiteEnv(gym.Env):
         self.action_space = self.task_env.action_space
         self._render_kwargs = render_kwargs
         self._goal_renderer: DMControlEnv | None = None
+        self._order = None if order is None else [int(i) for i in order]
+        self._next = 0
+        if self._order is not None:
+            bad = [i for i in self._order if not 0 <= i < len(self.suite)]
+            if not self._order or bad:
+                raise ValueError(f"order must be a non-empty list of entries in [0, {len(self.suite)}); bad: {bad}")
 
     # -- entry choice
     def _choose(self, options: dict | None) -> tuple[dict, int | None]:
@@ -47,6 +56,9 @@ class SuiteEnv(gym.Env):
             index = options["index"]
             if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
                 raise ValueError(f"reset option 'index' must be an int in [0, {len(self.suite)}); got {index!r}")
+        elif self._order is not None:
+            index = self._order[self._next % len(self._order)]
+            self._next += 1
         else:
             index = int(self.np_random.integers(len(self.suite)))
         return self.suite.entry(index), int(index)

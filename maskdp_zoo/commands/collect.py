@@ -1,25 +1,37 @@
-"""Roll a policy out and write ExoRL-format episodes (episode_{idx}_{len}.npz with physics).
+"""Roll policies out and write ExoRL-format episodes (episode_{idx}_{len}.npz with physics).
 
-Examples:
+Two uses:
+
+  # the zoo's datasets, rebuilt deterministically from the committed experts
+  maskdp-zoo collect --task walker --dataset near-expert        # all walker tasks
+  maskdp-zoo collect --task walker-walk --dataset heldout --episodes 20
+
+  # any policy, anywhere
   maskdp-zoo collect --task walker-walk --policy random --episodes 10 --out data/walker-walk-random
-  maskdp-zoo collect --task walker-walk --policy checkpoints/td3-walker-walk --noise 0.2 --episodes 100 --out data/ww
+  maskdp-zoo collect --task walker-walk --policy checkpoints/td3-walker-walk --noise 0.2 --out data/ww
+
+Datasets land in $MASKDP_ZOO_DATA (default ~/.cache/maskdp-zoo/datasets)/<domain>-<task>/<kind>.
 """
 from __future__ import annotations
 
 import json
 import time
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
 
 
 def add_arguments(p):
-    p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
-    p.add_argument("--policy", default="random", help="'random' or an exported expert directory (default: random)")
-    p.add_argument("--episodes", type=int, default=10, help="number of 1000-step episodes (default: 10)")
-    p.add_argument("--noise", type=float, default=0.0, help="std of Gaussian action noise per dimension (default: 0)")
-    p.add_argument("--seed", type=int, default=0, help="episode e is reset with seed+e (default: 0)")
-    p.add_argument("--start-index", type=int, default=0, help="index of the first episode file (default: 0)")
-    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
+    p.add_argument("--dataset", choices=["near-expert", "heldout", "mixed"],
+                   help="build one of the zoo's datasets from the committed expert")
+    p.add_argument("--root", default=None, help="dataset root (default: $MASKDP_ZOO_DATA or ~/.cache/maskdp-zoo/datasets)")
+    p.add_argument("--policy", default="random", help="without --dataset: 'random' or an exported expert directory")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="1000-step episodes (default: near-expert 200, heldout 20, mixed 200; else 10)")
+    p.add_argument("--noise", type=float, default=0.0, help="without --dataset: std of Gaussian action noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="without --dataset: episode e is reset with seed+e (default 0)")
+    p.add_argument("--start-index", type=int, default=0, help="without --dataset: index of the first episode file")
+    p.add_argument("--out", default=None, help="without --dataset: output directory")
 
 
 def run(args) -> int:
@@ -27,16 +39,26 @@ def run(args) -> int:
 
     import maskdp_zoo  # noqa: F401  (registers envs)
     from maskdp_zoo.data import collect, write_metadata
+    from maskdp_zoo.data.recipes import build_dataset
 
-    domain, task = args.task
+    t0 = time.time()
+    if args.dataset:
+        for domain, task in args.task:
+            out = build_dataset(domain, task, args.dataset, episodes=args.episodes, root=args.root)
+            print(json.dumps({"task": f"{domain}-{task}", "dataset": args.dataset, "out": str(out),
+                              "seconds": round(time.time() - t0, 1)}))
+        return 0
+    if len(args.task) != 1 or not args.out:
+        raise SystemExit("without --dataset, give one <domain>-<task> and --out")
+    (domain, task), = args.task
     policy = args.policy
     if policy != "random":
         from maskdp_zoo.experts.actor import ExpertActor
 
         policy = ExpertActor.from_dir(policy)
-    env = gym.make(f"maskdp/{domain}-{task}-v0")
-    t0 = time.time()
-    paths = collect(env, policy, args.episodes, args.noise, args.seed, args.out, start_index=args.start_index)
+    episodes = 10 if args.episodes is None else args.episodes
+    paths = collect(gym.make(f"maskdp/{domain}-{task}-v0"), policy, episodes, args.noise, args.seed, args.out,
+                    start_index=args.start_index)
     write_metadata(args.out, {"format_version": 1, "domain": domain, "task": task, "policy": args.policy,
                               "action_noise": args.noise, "seed": args.seed, "episodes": len(paths),
                               "start_index": args.start_index})

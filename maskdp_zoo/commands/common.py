@@ -18,4 +18,12 @@ def parse_task(value: str) -> tuple[str, str]:
     return domain, task
 
 
+def parse_tasks(value: str) -> list[tuple[str, str]]:
+    """A task ('walker-walk') or a whole domain ('walker')."""
+    if value in TASKS:
+        return [(value, t) for t in TASKS[value]]
+    return [parse_task(value)]
+
+
 TASK_HELP = "task as <domain>-<task>: " + ", ".join(f"{d}-{t}" for d, ts in TASKS.items() for t in ts)
+TASKS_HELP = TASK_HELP + "; or a domain (" + ", ".join(TASKS) + ") for all its tasks"

@@ -1,36 +1,64 @@
 """Generate evaluation suites (goal, multigoal, prompt) from held-out ExoRL episodes.
 
 Writes <out>/<domain>-<task>-<kind>-s<seed>.npz for each kind and seed, following the
-paper's protocol (see envs/suite.py). Example:
-  maskdp-zoo suites --task walker-walk --episodes data/walker-walk/heldout --seeds 0 1 2 --out envs/suites
+paper's protocol (see envs/suite.py). By default it reads the task's `heldout` dataset
+(build it with `maskdp-zoo collect --task <t> --dataset heldout`) and writes the bundled
+suites that the goal, multigoal and prompt envs load by name:
+
+  maskdp-zoo suites --task walker                      # all walker tasks, seeds 0 1 2
+  maskdp-zoo suites --task walker-walk --episodes my/heldout --out my-suites
 """
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
 
 
 def add_arguments(p):
-    p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
-    p.add_argument("--episodes", required=True, help="directory of held-out episode files")
+    p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
+    p.add_argument("--episodes", default=None, help="directory of held-out episodes (default: the heldout dataset)")
+    p.add_argument("--root", default=None, help="dataset root for the default heldout dataset")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
     p.add_argument("--kinds", nargs="+", default=["goal", "multigoal", "prompt"],
                    choices=["goal", "multigoal", "prompt"], help="which suites (default: all three)")
     p.add_argument("--out", default=None, help="output directory (default: the bundled envs/suites)")
+    p.add_argument("--reference", choices=["expert", "data"], default="expert",
+                   help="prompt reference return: the committed expert's deterministic rollout from the prompt's "
+                        "start state (default), or the held-out episode's own return")
 
 
 def run(args) -> int:
     from envs.suite import BUNDLED_DIR, GENERATORS, suite_name
     from envs.tasks import task_spec
-    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data import read_episodes, read_metadata
+    from maskdp_zoo.data.recipes import dataset_dir
 
-    domain, task = args.task
-    spec = task_spec(domain, task)
-    episodes = read_episodes(args.episodes, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim))
-    out = args.out or BUNDLED_DIR
-    for kind in args.kinds:
-        for seed in args.seeds:
-            suite = GENERATORS[kind](episodes, domain, task, seed=seed)
-            suite.meta["source"] = {"episodes_dir": str(args.episodes), "num_episodes": len(episodes)}
-            path = suite.save(f"{out}/{suite_name(domain, task, kind, seed)}.npz")
-            print(f"{path}: {len(suite)} {kind} entries from {len(episodes)} episodes")
+    if args.episodes and len(args.task) > 1:
+        raise SystemExit("--episodes names one task's episodes; give one <domain>-<task>")
+    for domain, task in args.task:
+        spec = task_spec(domain, task)
+        src = args.episodes or dataset_dir(domain, task, "heldout", args.root)
+        episodes = read_episodes(src, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim))
+        meta = read_metadata(src)
+        out = args.out or BUNDLED_DIR
+        for kind in args.kinds:
+            for seed in args.seeds:
+                suite = GENERATORS[kind](episodes, domain, task, seed=seed)
+                if kind == "prompt" and args.reference == "expert":
+                    _use_expert_reference(suite, domain, task)
+                suite.meta["source"] = {"dataset": meta.get("kind", str(src)), "num_episodes": len(episodes),
+                                        "policies": [s.get("policy") for s in meta.get("sources", [])],
+                                        "dataset_seed": meta.get("seed")}
+                path = suite.save(f"{out}/{suite_name(domain, task, kind, seed)}.npz")
+                print(f"{path}: {len(suite)} {kind} entries from {len(episodes)} episodes")
     return 0
+
+
+def _use_expert_reference(suite, domain, task) -> None:
+    from maskdp_zoo.data.recipes import expert_dir
+    from maskdp_zoo.data.reference import expert_reference_returns
+    from maskdp_zoo.experts.actor import ExpertActor
+
+    src = expert_dir(domain, task)
+    suite.arrays["data_return"] = suite.arrays["reference_return"]
+    suite.arrays["reference_return"] = expert_reference_returns(suite, ExpertActor.from_dir(src))
+    suite.meta["reference"] = f"deterministic {src.name} from the prompt's start state; data_return: the episode's own"

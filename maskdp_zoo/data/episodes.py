@@ -20,6 +20,7 @@ from envs.npz import write_npz
 KEYS = ("observation", "action", "reward", "discount", "physics")
 _NAME = re.compile(r"episode_(\d+)_(\d+)\.npz$")
 METADATA_FILE = "metadata.json"
+FORMAT_VERSION = 1
 
 
 class EpisodeFormatError(ValueError):

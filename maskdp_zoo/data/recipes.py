@@ -1,0 +1,106 @@
+"""The zoo's datasets, rebuilt deterministically from the committed TD3 experts.
+
+- ``near-expert``: the frozen expert with Gaussian action noise N(0, 0.2) per dimension
+  (the paper's training data);
+- ``heldout``: the same policy and noise from other seeds; never trained on, suites come from it;
+- ``mixed``: rollouts of the expert's training snapshots (with the same noise) and of a
+  uniform random policy, in equal shares; the shares are recorded in the metadata.
+
+Each lands in `<root>/<domain>-<task>/<kind>/` (root: `$MASKDP_ZOO_DATA`, else
+`~/.cache/maskdp-zoo/datasets`) with a `metadata.json`. Episode e of a kind is reset with
+seed `SEEDS[kind] + e` and draws its noise from a generator seeded by (seed, e), so a rebuild
+is byte-identical, and any prefix of episodes is the same whatever the count.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from contextlib import contextmanager
+from pathlib import Path
+
+import gymnasium as gym
+import torch
+
+from envs.tasks import check_task
+from maskdp_zoo.data.collect import collect
+from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
+from maskdp_zoo.hub import bundled_dir
+
+KINDS = ("near-expert", "heldout", "mixed")
+SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000}
+DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200}
+ACTION_NOISE = 0.2
+
+
+def data_root(root: str | os.PathLike | None = None) -> Path:
+    if root is not None:
+        return Path(root)
+    env = os.environ.get("MASKDP_ZOO_DATA")
+    return Path(env) if env else Path.home() / ".cache" / "maskdp-zoo" / "datasets"
+
+
+def dataset_dir(domain: str, task: str, kind: str, root=None) -> Path:
+    check_task(domain, task)
+    if kind not in KINDS:
+        raise ValueError(f"unknown dataset kind {kind!r}; expected one of {KINDS}")
+    return data_root(root) / f"{domain}-{task}" / kind
+
+
+def expert_dir(domain: str, task: str) -> Path:
+    path = bundled_dir() / f"td3-{domain}-{task}"
+    if not (path / "config.json").exists():
+        raise FileNotFoundError(f"no committed expert at {path}; train one with `maskdp-zoo train-expert --task {domain}-{task}`")
+    return path
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@contextmanager
+def _single_thread():
+    """Expert inference on one thread, so the float results (and the episodes) never depend
+    on how many cores the machine has."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None, root=None,
+                  progress: bool = True) -> Path:
+    """Rebuild one dataset; returns its directory."""
+    from maskdp_zoo.experts.actor import ExpertActor
+
+    out = dataset_dir(domain, task, kind, root)
+    episodes = DEFAULT_EPISODES[kind] if episodes is None else int(episodes)
+    seed = SEEDS[kind]
+    src = expert_dir(domain, task)
+    env = gym.make(f"maskdp/{domain}-{task}-v0")
+    meta = {"format_version": FORMAT_VERSION, "domain": domain, "task": task, "kind": kind, "episodes": episodes,
+            "seed": seed, "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])"}
+    with _single_thread():
+        if kind in ("near-expert", "heldout"):
+            weights = src / "model.safetensors"
+            collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
+            meta.update(action_noise=ACTION_NOISE,
+                        sources=[{"policy": str(weights.relative_to(src.parent)), "sha256": _sha256(weights),
+                                  "episodes": episodes}])
+        else:
+            snapshots = [s["file"] for s in ExpertActor.from_dir(src).config.get("snapshots", [])]
+            sources = [*snapshots, "random"]
+            counts = {s: 0 for s in sources}
+            for e in range(episodes):  # episode e comes from source e mod n
+                name = sources[e % len(sources)]
+                policy = "random" if name == "random" else ExpertActor.from_dir(src, weights=name)
+                collect(env, policy, 1, 0.0 if name == "random" else ACTION_NOISE, seed, out, start_index=e,
+                        progress=False)
+                counts[name] += 1
+            meta.update(action_noise={"snapshots": ACTION_NOISE, "random": 0.0},
+                        sources=[{"policy": "random" if s == "random" else f"{src.name}/{s}",
+                                  "sha256": None if s == "random" else _sha256(src / s),
+                                  "episodes": counts[s], "share": counts[s] / episodes} for s in sources])
+    write_metadata(out, meta)
+    return out

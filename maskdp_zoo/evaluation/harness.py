@@ -1,0 +1,126 @@
+"""`evaluate`: run any policy on a task's bundled suites by the paper's protocol.
+
+Each suite entry is one episode; the env sets the budget (goal: T + 3, multigoal: offset + 5,
+prompt: the horizon), so every method gets the same budget. Entries are dealt round-robin to
+the sub-envs of a Gymnasium vector env (autoreset walks each sub-env through its share), and
+the policy acts on the whole batch at once.
+
+Scores (per suite seed, then mean ± std over seeds):
+- goal: mean over entries of the minimum L2 distance to the goal within the budget;
+- multigoal: the same per goal index (goal 1..5) and averaged over goals;
+- prompt: mean return over the horizon, the expert's mean reference return, and their ratio.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from tqdm.auto import tqdm
+
+from envs.suite import resolve_suite, suite_name
+
+
+class RandomPolicy:
+    """Uniform random actions: the floor every method must beat."""
+
+    def __init__(self, action_dim: int, seed: int = 0):
+        self.action_dim, self.rng = action_dim, np.random.default_rng(seed)
+
+    def act(self, obs):
+        n = len(obs["observation"]) if np.ndim(obs["observation"]) == 2 else None
+        shape = (n, self.action_dim) if n else (self.action_dim,)
+        return self.rng.uniform(-1, 1, shape).astype(np.float32)
+
+
+def _step_fn(policy: Any):
+    if hasattr(policy, "predict"):
+        return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True)[0]
+    if hasattr(policy, "act"):
+        return lambda obs, starts: policy.act(obs)
+    if callable(policy):
+        return lambda obs, starts: policy(obs)
+    raise TypeError(f"policy must have predict() or act(), or be callable; got {type(policy).__name__}")
+
+
+def run_suite(policy, domain: str, task: str, kind: str, seed: int = 0, num_envs: int = 16,
+              limit: int | None = None, horizon: int = 60, suite=None, progress: bool = True) -> dict:
+    """Roll `policy` out on every entry (or the first `limit`) of one suite; returns raw per-entry results."""
+    suite = resolve_suite(suite if suite is not None else suite_name(domain, task, kind, seed), domain, task, kind)
+    entries = list(range(len(suite) if limit is None else min(limit, len(suite))))
+    num_envs = max(1, min(num_envs, len(entries)))
+    orders = [entries[k::num_envs] for k in range(num_envs)]
+    kwargs = {"suite": suite, **({"horizon": horizon} if kind == "prompt" else {})}
+    env_id = f"maskdp/{domain}-{task}-{kind}-v0"
+    venv = gym.vector.SyncVectorEnv([lambda k=k: gym.make(env_id, order=orders[k], **kwargs) for k in range(num_envs)])
+    if hasattr(policy, "check_env"):
+        policy.check_env(venv)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    step = _step_fn(policy)
+    remaining = np.array([len(o) for o in orders])
+    results: dict[int, dict] = {}
+    obs, _ = venv.reset(seed=seed)
+    starts = np.ones(num_envs, bool)
+    bar = tqdm(total=len(entries), desc=f"{env_id} s{seed}", unit="ep", disable=not progress, leave=False)
+    t0 = time.time()
+    while remaining.sum() > 0:
+        actions = np.asarray(step(obs, starts), dtype=np.float32)
+        obs, _, terminated, truncated, infos = venv.step(actions)
+        done = terminated | truncated
+        for k in np.flatnonzero(done & (remaining > 0)):
+            results[int(infos["index"][k])] = _record(kind, infos, k)
+            remaining[k] -= 1
+            bar.update(1)
+        starts = done  # NEXT_STEP autoreset: these sub-envs start a new episode on the next step
+    bar.close()
+    venv.close()
+    return {"entries": [results[i] for i in entries], "seconds": time.time() - t0, "num_envs": num_envs}
+
+
+def _record(kind: str, infos: dict, k: int) -> dict:
+    if kind == "goal":
+        return {"min_distance": float(infos["min_distance"][k])}
+    if kind == "multigoal":
+        return {"min_distances": [float(x) for x in infos["min_distances"][k]]}
+    out = {"return": float(infos["return"][k])}
+    if "reference_return" in infos and infos["_reference_return"][k]:
+        out["reference_return"] = float(infos["reference_return"][k])
+    return out
+
+
+def score(kind: str, entries: list[dict]) -> dict:
+    """One seed's summary of `run_suite` entries."""
+    if kind == "goal":
+        return {"distance": float(np.mean([e["min_distance"] for e in entries]))}
+    if kind == "multigoal":
+        per_goal = np.mean([e["min_distances"] for e in entries], axis=0)
+        return {"distance": float(per_goal.mean()), "per_goal": [float(x) for x in per_goal]}
+    ret = float(np.mean([e["return"] for e in entries]))
+    out = {"return": ret}
+    refs = [e["reference_return"] for e in entries if "reference_return" in e]
+    if len(refs) == len(entries):
+        out["reference_return"] = float(np.mean(refs))
+        out["ratio"] = ret / out["reference_return"] if out["reference_return"] > 0 else float("nan")
+    return out
+
+
+def evaluate(policy, task: str, kind: str, seeds=(0, 1, 2), num_envs: int = 16, limit: int | None = None,
+             horizon: int = 60, progress: bool = True) -> dict:
+    """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
+    for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std."""
+    domain, _, task_name = task.partition("-")
+    per_seed = {}
+    for s in seeds:
+        run = run_suite(policy, domain, task_name, kind, seed=s, num_envs=num_envs, limit=limit, horizon=horizon,
+                        progress=progress)
+        per_seed[int(s)] = {**score(kind, run["entries"]), "episodes": len(run["entries"]),
+                            "seconds": round(run["seconds"], 2)}
+    keys = [k for k, v in per_seed[int(seeds[0])].items() if isinstance(v, (float, list)) and k != "seconds"]
+    summary = {}
+    for k in keys:
+        vals = np.array([per_seed[int(s)][k] for s in seeds], dtype=float)
+        summary[k] = {"mean": vals.mean(0).tolist(), "std": vals.std(0).tolist()}
+    return {"task": task, "kind": kind, "horizon": horizon if kind == "prompt" else None, "seeds": list(seeds),
+            "limit": limit, "per_seed": per_seed, "summary": summary}
