@@ -9,6 +9,7 @@ import sys
 COMMANDS = {
     "demo": "maskdp_zoo.commands.demo",
     "list": "maskdp_zoo.commands.list",
+    "eval": "maskdp_zoo.commands.eval",
     "collect": "maskdp_zoo.commands.collect",
     "suites": "maskdp_zoo.commands.suites",
     "train-expert": "maskdp_zoo.commands.train_expert",

@@ -14,8 +14,6 @@ Training (`fit`) only needs `sample_batch` and `forward -> (loss, logs)` from a 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -27,19 +25,8 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from maskdp_zoo import hub
+from maskdp_zoo.fileio import atomic_write, atomic_write_text
 from maskdp_zoo.models.configs import ModelConfig
-
-
-def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["maskdp", "decision-making"]):
@@ -183,12 +170,11 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         save_directory = Path(save_directory)
         tensors = {k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
                    for k, v in self.state_dict().items()}
-        _atomic_write(save_directory / hub.WEIGHTS_NAME, lambda p: save_file(tensors, p, metadata={"format": "pt"}))
+        atomic_write(save_directory / hub.WEIGHTS_NAME, lambda p: save_file(tensors, p, metadata={"format": "pt"}))
         config = self.config.to_dict()
-        _atomic_write(save_directory / hub.CONFIG_NAME,
-                      lambda p: Path(p).write_text(json.dumps(config, indent=2, sort_keys=True) + "\n"))
+        atomic_write_text(save_directory / hub.CONFIG_NAME, json.dumps(config, indent=2, sort_keys=True) + "\n")
         card = self.model_card or f"# {config['model_type']} ({config['domain']})\n\nA maskdp-zoo checkpoint.\n"
-        _atomic_write(save_directory / "README.md", lambda p: Path(p).write_text(card))
+        atomic_write_text(save_directory / "README.md", card)
 
     @classmethod
     def from_pretrained(cls, pretrained_model_name_or_path, **overrides):

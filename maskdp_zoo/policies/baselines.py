@@ -7,7 +7,6 @@ current goal; GPT from the last observed state-action pairs (the prompt, then it
 from __future__ import annotations
 
 import numpy as np
-import torch
 import torch.nn.functional as F
 
 from maskdp_zoo.models.configs import GoalGPTConfig, GoalMLPConfig, GPTConfig

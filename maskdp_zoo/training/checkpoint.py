@@ -15,8 +15,6 @@ Older tensors files are deleted after the pointer moves on.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -25,21 +23,9 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import save_file
 
+from maskdp_zoo.fileio import atomic_write
+
 STATE_NAME = "checkpoint.json"
-
-
-def atomic_write(path: Path, write) -> None:
-    """Call `write(tmp_path)`, then move the temp file onto `path` in one step."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _cpu(t: torch.Tensor) -> torch.Tensor:

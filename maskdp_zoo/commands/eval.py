@@ -1,0 +1,56 @@
+"""Evaluate a model on a task's bundled suites by the paper's protocol; writes JSON + markdown.
+
+Examples:
+  maskdp-zoo eval --model maskdp-walker --task walker-walk --kind goal multigoal
+  maskdp-zoo eval --model td3-walker-walk --task walker-walk --kind prompt --horizon 20 40 60
+  maskdp-zoo eval --model random --task cheetah-run --kind goal --seeds 0 --limit 50
+"""
+from __future__ import annotations
+
+from maskdp_zoo.commands.common import TASK_HELP, parse_task
+
+
+def add_arguments(p):
+    p.add_argument("--model", required=True, help="a bundled name, local checkpoint dir, Hub id, or 'random'")
+    p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
+    p.add_argument("--kind", nargs="+", default=["goal"], choices=["goal", "multigoal", "prompt"])
+    p.add_argument("--mode", choices=["closed-loop", "open-loop"], default=None, help="MaskDP execution mode")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
+    p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
+    p.add_argument("--horizon", type=int, nargs="+", default=[60], help="prompt horizons (default: 60)")
+    p.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector env (default: 16)")
+    p.add_argument("--threads", type=int, default=None, help="torch threads")
+    p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
+
+
+def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0):
+    import maskdp_zoo
+    from envs.tasks import TASKS, task_spec
+    from maskdp_zoo.evaluation import RandomPolicy
+
+    if name == "random":
+        return RandomPolicy(task_spec(domain, TASKS[domain][0]).action_dim, seed=seed)
+    return maskdp_zoo.from_pretrained(name, **({"mode": mode} if mode else {}))
+
+
+def run(args) -> int:
+    import torch
+
+    from maskdp_zoo.evaluation import evaluate
+    from maskdp_zoo.evaluation.report import markdown, write
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    domain, task = args.task
+    policy = load_policy(args.model, domain, args.mode)
+    method = args.model + (f" ({args.mode})" if args.mode else "")
+    results = []
+    for kind in args.kind:
+        for h in (args.horizon if kind == "prompt" else [None]):
+            r = evaluate(policy, f"{domain}-{task}", kind, seeds=args.seeds, num_envs=args.num_envs,
+                         limit=args.limit, horizon=h or 60)
+            results.append({**r, "method": method})
+    js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
+    print(markdown(results))
+    print(f"wrote {js} and {md}")
+    return 0

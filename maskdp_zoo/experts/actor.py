@@ -1,0 +1,103 @@
+"""`ExpertActor`: load an exported TD3 expert (model.safetensors + config.json) and act.
+
+    from maskdp_zoo.experts import ExpertActor
+    expert = ExpertActor.from_dir("checkpoints/td3-walker-walk")
+    action = expert.act(obs)                 # obs [obs_dim] -> [action_dim]; [N, obs_dim] -> [N, action_dim]
+    action, _ = expert.predict(obs)          # SB3-style
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from maskdp_zoo.experts.td3 import Actor
+
+MODEL_TYPE = "td3-actor"
+WEIGHTS_FILE = "model.safetensors"
+CONFIG_FILE = "config.json"
+
+
+def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_sizes) -> Actor:
+    """Build an `Actor` of the given sizes and load a safetensors file of its weights (any
+    float dtype; cast to float32). Raises ValueError naming the mismatch."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no actor weights at {path}")
+    try:
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise ValueError(f"{path} is not a readable safetensors file: {err}") from err
+    actor = Actor(int(obs_dim), int(action_dim), tuple(int(h) for h in hidden_sizes))
+    expected = actor.state_dict()
+    missing = sorted(set(expected) - set(tensors))
+    extra = sorted(set(tensors) - set(expected))
+    if missing or extra:
+        raise ValueError(f"{path} does not hold a td3 actor of this layout: missing {missing}, unexpected {extra}")
+    for k, v in expected.items():
+        if tuple(tensors[k].shape) != tuple(v.shape):
+            raise ValueError(f"{path}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)} "
+                             f"for obs_dim={obs_dim}, action_dim={action_dim}, hidden_sizes={list(hidden_sizes)}")
+    actor.load_state_dict({k: t.to(torch.float32) for k, t in tensors.items()})
+    actor.eval().requires_grad_(False)
+    return actor
+
+
+class ExpertActor:
+    """A deterministic TD3 actor as a policy over numpy observations (float32 actions in [-1, 1])."""
+
+    def __init__(self, actor: Actor, config: dict | None = None):
+        self.actor = actor.eval().requires_grad_(False)
+        self.config = dict(config or {})
+        self.obs_dim, self.action_dim = actor.obs_dim, actor.action_dim
+
+    @classmethod
+    def from_dir(cls, path: str | Path, weights: str = WEIGHTS_FILE) -> "ExpertActor":
+        """Load `<path>/config.json` and `<path>/<weights>` (default model.safetensors; a
+        snapshot such as "snapshots/actor-step100000.safetensors" works too)."""
+        path = Path(path)
+        cfg_path = path / CONFIG_FILE
+        if not cfg_path.is_file():
+            raise FileNotFoundError(f"{path} is not an exported expert: no {CONFIG_FILE}")
+        try:
+            config = json.loads(cfg_path.read_text())
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{cfg_path} is not valid JSON: {err}") from err
+        if config.get("model_type") != MODEL_TYPE:
+            raise ValueError(f"{cfg_path}: model_type is {config.get('model_type')!r}, expected {MODEL_TYPE!r}")
+        for key in ("obs_dim", "action_dim", "hidden_sizes"):
+            if key not in config:
+                raise ValueError(f"{cfg_path} lacks {key!r}")
+        actor = load_actor_weights(path / weights, config["obs_dim"], config["action_dim"], config["hidden_sizes"])
+        return cls(actor, config)
+
+    @property
+    def task(self) -> tuple[str, str] | None:
+        if "domain" in self.config and "task" in self.config:
+            return self.config["domain"], self.config["task"]
+        return None
+
+    def reset(self) -> None:
+        """The policy is memoryless; nothing to reset."""
+
+    @torch.no_grad()
+    def act(self, obs) -> np.ndarray:
+        """obs [obs_dim] -> action [action_dim], or [N, obs_dim] -> [N, action_dim] (float32)."""
+        x = np.asarray(obs, dtype=np.float32)
+        if x.ndim not in (1, 2) or x.shape[-1] != self.obs_dim:
+            raise ValueError(f"observation has shape {x.shape}; expected ({self.obs_dim},) or (N, {self.obs_dim})"
+                             + (f" for {self.task[0]}-{self.task[1]}" if self.task else ""))
+        single = x.ndim == 1
+        out = self.actor(torch.from_numpy(x[None] if single else x)).numpy()
+        return out[0] if single else out
+
+    __call__ = act
+
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
+        """SB3-style: returns (action, state); the policy is deterministic and stateless."""
+        return self.act(obs), state

@@ -1,0 +1,77 @@
+"""The evaluation harness: batched over a vector env, it scores exactly what one env at a time scores."""
+from __future__ import annotations
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from maskdp_zoo import GoalGPT, MaskDP, preset
+from maskdp_zoo.evaluation import RandomPolicy, run_suite, score
+from maskdp_zoo.evaluation.report import markdown, write
+
+WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
+
+
+def sequential(policy, kind, path, n, horizon=60):
+    env = gym.make(f"maskdp/walker-walk-{kind}-v0", suite=path, **({"horizon": horizon} if kind == "prompt" else {}))
+    out = []
+    for i in range(n):
+        policy.reset()
+        obs, info = env.reset(options={"index": i})
+        done = False
+        while not done:
+            obs, r, term, trunc, info = env.step(policy.act(obs))
+            done = term or trunc
+        out.append(info)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["goal", "multigoal", "prompt"])
+def test_vector_env_harness_equals_one_env_at_a_time(kind, suite_paths):
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", "tiny", **WALKER))
+    path = suite_paths[("walker", "walk", kind)]
+    run = run_suite(policy, "walker", "walk", kind, suite=path, num_envs=3, horizon=20, progress=False)
+    assert run["num_envs"] == 3 and len(run["entries"]) == 8
+    infos = sequential(policy, kind, path, 8, horizon=20)
+    key = {"goal": "min_distance", "multigoal": "min_distances", "prompt": "return"}[kind]
+    got = [e[key if kind != "multigoal" else "min_distances"] for e in run["entries"]]
+    np.testing.assert_allclose(np.array(got, dtype=float), np.array([i[key] for i in infos], dtype=float), rtol=1e-4)
+    s = score(kind, run["entries"])
+    assert np.isfinite(s["distance" if kind != "prompt" else "return"])
+    if kind == "prompt":
+        assert "ratio" in s and s["reference_return"] == pytest.approx(np.mean([i["reference_return"] for i in infos]))
+
+
+def test_harness_takes_act_only_and_callable_policies(suite_paths):
+    path = suite_paths[("walker", "walk", "goal")]
+    a = run_suite(RandomPolicy(6, seed=1), "walker", "walk", "goal", suite=path, num_envs=4, progress=False)
+    b = run_suite(RandomPolicy(6, seed=1), "walker", "walk", "goal", suite=path, num_envs=4, progress=False)
+    assert a["entries"] == b["entries"]  # same seed, same numbers
+    zero = run_suite(lambda obs: np.zeros((len(obs["observation"]), 6), np.float32), "walker", "walk", "goal",
+                     suite=path, num_envs=2, progress=False)
+    assert len(zero["entries"]) == 8
+    gpt = GoalGPT(preset("goal-gpt", "tiny", **WALKER))
+    assert len(run_suite(gpt, "walker", "walk", "goal", suite=path, num_envs=5, progress=False)["entries"]) == 8
+
+
+def test_harness_refuses_a_checkpoint_from_another_domain(suite_paths):
+    policy = MaskDP(preset("maskdp", "tiny", **WALKER))
+    with pytest.raises(ValueError, match="trained on walker"):
+        run_suite(policy, "cheetah", "run", "goal", suite=suite_paths[("cheetah", "run", "goal")], progress=False)
+
+
+def test_report_writes_json_and_markdown(tmp_path):
+    results = [{"task": "walker-walk", "kind": "goal", "method": "m", "seeds": [0, 1], "limit": None, "horizon": None,
+                "summary": {"distance": {"mean": 1.234, "std": 0.1}}},
+               {"task": "walker-walk", "kind": "prompt", "method": "m", "seeds": [0, 1], "limit": 5, "horizon": 20,
+                "summary": {"return": {"mean": 10.0, "std": 1.0}, "reference_return": {"mean": 12.0, "std": 0.0},
+                            "ratio": {"mean": 0.83, "std": 0.01}}}]
+    js, md = write(results, tmp_path)
+    assert json.loads(js.read_text()) == results
+    text = md.read_text()
+    assert "| walker-walk | m | 1.23 ± 0.10 |" in text and "| walker-walk | m | 20 | 10.0 ± 1.0 | 12.0 ± 0.0 | 0.83 ± 0.01 |" in text
+    assert text == markdown(results)
