@@ -21,6 +21,7 @@ class SuiteEnv(gym.Env):
 
     kind = ""
     explicit_keys: tuple[str, ...] = ()
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 40}  # fps set per task in __init__
 
     def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
                  **render_kwargs):

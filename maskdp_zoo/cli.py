@@ -13,6 +13,9 @@ COMMANDS = {
     "collect": "maskdp_zoo.commands.collect",
     "suites": "maskdp_zoo.commands.suites",
     "train-expert": "maskdp_zoo.commands.train_expert",
+    "train-zoo": "maskdp_zoo.commands.train_zoo",
+    "benchmark": "maskdp_zoo.commands.benchmark",
+    "video": "maskdp_zoo.commands.video",
 }
 
 

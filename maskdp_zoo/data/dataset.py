@@ -50,8 +50,9 @@ class TrajectoryDataset:
 
     @classmethod
     def from_directories(cls, directories: Sequence[str | os.PathLike] | str | os.PathLike,
-                         limit: int | None = None) -> "TrajectoryDataset":
-        """Load one directory, or several (e.g. a domain's tasks) concatenated for multi-task training."""
+                         limit: int | None = None, names: Sequence[str] | None = None) -> "TrajectoryDataset":
+        """Load one directory, or several (e.g. a domain's tasks) concatenated for multi-task
+        training; `names` labels them (default: the directory names)."""
         if isinstance(directories, (str, os.PathLike)):
             directories = [directories]
         episodes, ids = [], []
@@ -59,7 +60,7 @@ class TrajectoryDataset:
             eps = read_episodes(d, limit=limit)
             episodes += eps
             ids += [i] * len(eps)
-        return cls(episodes, ids, [Path(d).name for d in directories])
+        return cls(episodes, ids, list(names) if names else [Path(d).name for d in directories])
 
     def __len__(self) -> int:
         return len(self.states)

@@ -1,0 +1,51 @@
+"""Reproduce the paper's comparison on the bundled zoo; writes results/ (JSON, markdown, PNG).
+
+Single-goal and multi-goal reaching: MaskDP (closed and open loop) against Goal-MLP, Goal-GPT
+and random; skill prompting at 20 / 40 / 60 steps: MaskDP against GPT, as a fraction of the
+expert's return. Every method gets the same budget. Examples:
+
+  maskdp-zoo benchmark                          # everything, 3 suite seeds
+  maskdp-zoo benchmark --small                  # a few minutes: seed 0, 20 entries per suite
+  maskdp-zoo benchmark --domain walker --kind goal
+"""
+from __future__ import annotations
+
+
+def add_arguments(p):
+    from envs.tasks import TASKS
+
+    p.add_argument("--domain", nargs="+", default=list(TASKS), choices=list(TASKS))
+    p.add_argument("--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"])
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
+    p.add_argument("--small", action="store_true", help="seed 0 and 20 entries per suite (overrides --seeds/--limit)")
+    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--out", default="results")
+    p.add_argument("--no-plots", action="store_true")
+
+
+def run(args) -> int:
+    import json
+    from pathlib import Path
+
+    from maskdp_zoo.evaluation.report import write
+    from maskdp_zoo.fileio import atomic_write_text
+    from maskdp_zoo.zoo.benchmark import run_benchmark
+
+    seeds, limit = ([0], 20) if args.small else (args.seeds, args.limit)
+    bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs)
+    if not bench["results"]:
+        print(f"no zoo models to benchmark (missing: {', '.join(bench['missing'])}); train them with "
+              "`maskdp-zoo train-zoo --domain <domain>`")
+        return 1
+    out = Path(args.out)
+    js, md = write(bench["results"], out, stem="benchmark")
+    atomic_write_text(out / "benchmark_meta.json", json.dumps({k: v for k, v in bench.items() if k != "results"},
+                                                              indent=2) + "\n")
+    charts = [] if args.no_plots else __import__("maskdp_zoo.evaluation.plots", fromlist=["all_charts"]).all_charts(
+        bench["results"], out)
+    print(md.read_text())
+    if bench["missing"]:
+        print(f"skipped (not in the zoo): {', '.join(bench['missing'])}")
+    print(f"wrote {js}, {md}" + "".join(f", {c}" for c in charts))
+    return 0

@@ -1,0 +1,43 @@
+"""Train a domain's zoo models (MaskDP, Goal-MLP, Goal-GPT, GPT) on its multi-task near-expert data.
+
+Builds the near-expert datasets first if they are missing, trains with the same steps and
+batch for every model (resumable from runs/zoo/<name>), and exports fp16 checkpoints with a
+model card to checkpoints/<model>-<domain>. Examples:
+
+  maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale
+  maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 20000
+  maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
+"""
+from __future__ import annotations
+
+
+def add_arguments(p):
+    from envs.tasks import TASKS
+    from maskdp_zoo.zoo.train import MODEL_TYPES
+
+    p.add_argument("--domain", required=True, choices=list(TASKS))
+    p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
+    p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
+    p.add_argument("--steps", type=int, default=20_000)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=None, help="near-expert episodes per task if they must be built")
+    p.add_argument("--data-root", default=None)
+    p.add_argument("--run-root", default="runs/zoo")
+    p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+
+
+def run(args) -> int:
+    import torch
+
+    from maskdp_zoo.zoo.train import train_zoo_model
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    for model_type in args.model:
+        out = train_zoo_model(model_type, args.domain, args.steps, args.batch_size, args.lr, seed=args.seed,
+                              scale=args.scale, data_root=args.data_root, episodes=args.episodes,
+                              run_root=args.run_root)
+        print(f"exported {out}")
+    return 0

@@ -1,0 +1,85 @@
+"""Train one zoo model: a domain's multi-task near-expert data, one config scale, one budget.
+
+Every model of a domain gets the same data (all its tasks' near-expert datasets), the same
+number of steps and the same batch size, so the comparison is fair. Training resumes from
+`runs/zoo/<name>/`; the result is exported (fp16 weights, config.json, model card) to
+`checkpoints/<name>/`.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import time
+from pathlib import Path
+
+import torch
+
+from envs.tasks import TASKS, task_spec
+from maskdp_zoo.data import TrajectoryDataset
+from maskdp_zoo.data.recipes import build_dataset, dataset_dir
+from maskdp_zoo.hub import bundled_dir
+from maskdp_zoo.models.configs import preset
+from maskdp_zoo.policies import POLICY_CLASSES
+
+MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
+
+
+def zoo_name(model_type: str, domain: str) -> str:
+    return f"{model_type}-{domain}"
+
+
+def domain_dataset(domain: str, root=None, episodes: int | None = None, build: bool = True) -> TrajectoryDataset:
+    dirs = []
+    for task in TASKS[domain]:
+        d = dataset_dir(domain, task, "near-expert", root)
+        if not (d / "metadata.json").exists():
+            if not build:
+                raise FileNotFoundError(f"{d} is missing; build it with `maskdp-zoo collect --task {domain}-{task} "
+                                        "--dataset near-expert`")
+            build_dataset(domain, task, "near-expert", episodes=episodes, root=root)
+        dirs.append(d)
+    return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
+
+
+def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, lr: float, seed: int = 0,
+                    scale: str = "zoo", data_root=None, episodes: int | None = None, run_root="runs/zoo",
+                    export_root=None, progress: bool = True, **config_fields) -> Path:
+    if model_type not in MODEL_TYPES:
+        raise ValueError(f"unknown model type {model_type!r}; expected one of {MODEL_TYPES}")
+    spec = task_spec(domain, TASKS[domain][0])
+    name = zoo_name(model_type, domain)
+    dataset = domain_dataset(domain, data_root, episodes)
+    cfg = preset(model_type, scale, obs_dim=spec.obs_dim, action_dim=spec.action_dim, domain=domain, **config_fields)
+    policy = POLICY_CLASSES[model_type](cfg)
+    t0 = time.time()
+    result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
+                        run_dir=Path(run_root) / name, progress=progress)
+    wall = time.time() - t0
+    out = Path(export_root) if export_root else bundled_dir() / name
+    policy.save_dtype = torch.float16
+    final = result["history"][-1] if result["history"] else {}
+    policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall)
+    policy.save_pretrained(out)
+    (out / "training.json").write_text(json.dumps({
+        "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
+        "wall_time_s_this_call": round(wall, 1), "final_log": final, "machine": platform.machine(),
+        "threads": torch.get_num_threads(), "episodes": len(dataset), "env_steps": dataset.num_steps,
+        "tasks": dataset.task_names}, indent=2) + "\n")
+    return out
+
+
+def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall) -> str:
+    cfg = policy.config
+    return "\n".join([
+        f"# {name}", "",
+        f"A maskdp-zoo `{cfg.model_type}` checkpoint for the dm-control **{cfg.domain}** domain (multi-task).", "",
+        "## Training", "",
+        f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
+        f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
+        f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
+        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; final loss {final.get('loss', float('nan')):.4f}",
+        f"- wall time of the last training call: {wall / 60:.1f} min on {torch.get_num_threads()} CPU thread(s)",
+        f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
+        f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
+        "## Results", "",
+        "See the README's results table, produced by `maskdp-zoo benchmark` (the command and seeds stand beside it).", ""])

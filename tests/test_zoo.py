@@ -1,0 +1,79 @@
+"""The zoo pipeline end to end at a tiny scale: experts -> datasets -> four models -> suites ->
+benchmark tables and charts -> a video."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+
+import envs.suite as suite_mod
+import maskdp_zoo
+from maskdp_zoo.cli import main as cli
+from maskdp_zoo.evaluation.plots import all_charts
+from maskdp_zoo.evaluation.report import write
+from maskdp_zoo.evaluation.video import record
+from maskdp_zoo.experts.td3 import Actor
+from maskdp_zoo.experts.train import export_actor
+from maskdp_zoo.zoo.benchmark import run_benchmark
+from maskdp_zoo.zoo.train import MODEL_TYPES, train_zoo_model
+
+
+@pytest.fixture(scope="module")
+def zoo(tmp_path_factory):
+    root = tmp_path_factory.mktemp("zoo")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("MASKDP_ZOO_CHECKPOINTS", str(root / "checkpoints"))
+    mp.setenv("MASKDP_ZOO_DATA", str(root / "data"))
+    mp.setattr(suite_mod, "BUNDLED_DIR", root / "suites")
+    torch.manual_seed(0)
+    for task in ("run", "run_backward"):
+        export_actor(Actor(17, 6), root / "checkpoints" / f"td3-cheetah-{task}", {"domain": "cheetah", "task": task})
+    for model_type in MODEL_TYPES:
+        train_zoo_model(model_type, "cheetah", steps=20, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
+                        run_root=root / "runs", progress=False)
+    assert cli(["collect", "--task", "cheetah", "--dataset", "heldout", "--episodes", "1"]) == 0
+    assert cli(["suites", "--task", "cheetah", "--seeds", "0"]) == 0
+    yield root
+    mp.undo()
+
+
+def test_zoo_checkpoints_are_fp16_with_cards_and_load_by_name(zoo):
+    names = {m["name"] for m in maskdp_zoo.list_models()}
+    assert {"maskdp-cheetah", "goal-mlp-cheetah", "goal-gpt-cheetah", "gpt-cheetah"} <= names
+    w = load_file(str(zoo / "checkpoints" / "maskdp-cheetah" / "model.safetensors"))
+    assert w["model.state_embed.weight"].dtype == torch.float16
+    card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
+    assert "cheetah-run, cheetah-run_backward" in card and "20 steps, batch 8" in card
+    assert json.loads((zoo / "checkpoints" / "gpt-cheetah" / "training.json").read_text())["steps"] == 20
+    assert type(maskdp_zoo.from_pretrained("goal-gpt-cheetah")).__name__ == "GoalGPT"
+
+
+def test_benchmark_writes_tables_and_charts(zoo, tmp_path):
+    bench = run_benchmark(("cheetah",), seeds=(0,), limit=2, num_envs=2, horizons=(20,), progress=False,
+                          log=lambda *_: None)
+    methods = {(r["kind"], r["method"]) for r in bench["results"]}
+    assert ("goal", "MaskDP (closed)") in methods and ("multigoal", "Goal-GPT") in methods
+    assert ("prompt", "GPT") in methods and ("prompt", "MaskDP (open)") in methods
+    assert bench["missing"] == []
+    js, md = write(bench["results"], tmp_path)
+    text = md.read_text()
+    assert "| cheetah-run_backward | Goal-MLP |" in text and "Skill prompting" in text
+    charts = all_charts(bench["results"], tmp_path)
+    assert sorted(p.name for p in charts) == ["multi_goal.png", "prompt_20.png", "single_goal.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in charts)
+
+
+def test_video_is_written_at_the_env_fps(zoo, tmp_path):
+    policy = maskdp_zoo.from_pretrained("maskdp-cheetah")
+    info = record(policy, "cheetah", "run", "goal", tmp_path / "v.gif", index=0, width=64, height=48)
+    assert info["fps"] == pytest.approx(100.0) and info["shape"] == [48, 128, 3]  # scene | goal
+    suite = suite_mod.load_suite(zoo / "suites" / "cheetah-run-goal-s0.npz")
+    assert info["frames"] == suite.arrays["budget"][0] + 1
+    import imageio.v2 as imageio
+    frames = imageio.mimread(tmp_path / "v.gif")
+    assert len(frames) == info["frames"] and np.asarray(frames[0]).shape[:2] == (48, 128)
+    with pytest.raises(ValueError, match=".gif or .mp4"):
+        record(policy, "cheetah", "run", "goal", tmp_path / "v.avi")
