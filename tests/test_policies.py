@@ -181,3 +181,18 @@ def test_bad_observations_get_clear_errors(suite_paths):
     gpt = tiny(GPT)
     with pytest.raises(ValueError, match=r"GPT acts in \['prompt'\] envs.*goal env"):
         gpt.act(walker.reset(seed=0)[0])
+
+
+def test_hub_repo_id_is_read_from_the_local_cache_offline(tmp_path, monkeypatch):
+    """`org/name` resolves through huggingface_hub's cache layout, without any network."""
+    policy = tiny(GoalMLP)
+    commit = "0" * 40
+    repo = tmp_path / "hub" / "models--someorg--goal-mlp-walker"
+    policy.save_pretrained(repo / "snapshots" / commit)
+    (repo / "refs").mkdir(parents=True)
+    (repo / "refs" / "main").write_text(commit)
+    monkeypatch.setattr("huggingface_hub.constants.HF_HUB_OFFLINE", True)
+    loaded = maskdp_zoo.from_pretrained("someorg/goal-mlp-walker", cache_dir=str(tmp_path / "hub"))
+    assert type(loaded) is GoalMLP
+    for a, b in zip(loaded.parameters(), policy.parameters()):
+        assert torch.equal(a, b)
