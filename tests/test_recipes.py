@@ -37,7 +37,8 @@ def expert_env(tmp_path, monkeypatch):
 
 
 def test_rebuilding_datasets_is_byte_identical(expert_env):
-    a = build_dataset("walker", "walk", "near-expert", episodes=2, root=expert_env / "a", progress=False)
+    with pytest.warns(UserWarning, match="< its target 850"):
+        a = build_dataset("walker", "walk", "near-expert", episodes=2, root=expert_env / "a", progress=False)
     b = build_dataset("walker", "walk", "near-expert", episodes=2, root=expert_env / "b", progress=False)
     pa, pb = episode_paths(a), episode_paths(b)
     assert [p.name for p in pa] == ["episode_000000_1000.npz", "episode_000001_1000.npz"]
@@ -45,6 +46,7 @@ def test_rebuilding_datasets_is_byte_identical(expert_env):
     meta = read_metadata(a)
     assert meta["kind"] == "near-expert" and meta["action_noise"] == 0.2 and meta["episodes"] == 2
     assert meta["sources"][0]["sha256"] and meta["format_version"] == 1
+    assert meta["expert"]["target"] == 850 and meta["expert"]["meets_target"] is False  # a random actor
     held = build_dataset("walker", "walk", "heldout", episodes=1, root=expert_env / "a", progress=False)
     assert episode_paths(held)[0].read_bytes() != pa[0].read_bytes()  # other seeds
 

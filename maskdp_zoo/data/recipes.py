@@ -18,12 +18,15 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
+import warnings
+
 import gymnasium as gym
 import torch
 
 from envs.tasks import check_task
 from maskdp_zoo.data.collect import collect
 from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
+from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.hub import bundled_dir
 
 KINDS = ("near-expert", "heldout", "mixed")
@@ -78,9 +81,14 @@ def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None
     episodes = DEFAULT_EPISODES[kind] if episodes is None else int(episodes)
     seed = SEEDS[kind]
     src = expert_dir(domain, task)
+    status = expert_status(ExpertActor.from_dir(src).config)
+    if not status["meets_target"]:
+        warnings.warn(f"{src.name} returns {status['return']} < its target {status['target']}: this {kind} data "
+                      "is not yet the zoo's (the metadata records it)", stacklevel=2)
     env = gym.make(f"maskdp/{domain}-{task}-v0")
     meta = {"format_version": FORMAT_VERSION, "domain": domain, "task": task, "kind": kind, "episodes": episodes,
-            "seed": seed, "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])"}
+            "seed": seed, "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])",
+            "expert": {"name": src.name, **status}}
     with _single_thread():
         if kind in ("near-expert", "heldout"):
             weights = src / "model.safetensors"

@@ -155,7 +155,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
 
     def check_env(self, env) -> None:
         """Raise a clear error if `env` (a maskdp env, possibly wrapped or vectorised) doesn't fit this checkpoint."""
-        spec = getattr(getattr(env, "unwrapped", env), "spec_info", None)
+        inner = env.envs[0] if hasattr(env, "envs") else env  # a SyncVectorEnv's first sub-env
+        spec = getattr(getattr(inner, "unwrapped", inner), "spec_info", None)
         space = getattr(env, "single_observation_space", None) or env.observation_space
         obs_space = space["observation"] if hasattr(space, "spaces") and "observation" in space.spaces else space
         if obs_space.shape[-1] != self.config.obs_dim:
