@@ -16,7 +16,7 @@ from maskdp_zoo.cli import main as cli
 from maskdp_zoo.data import episode_paths, read_episodes, read_metadata
 from maskdp_zoo.data.recipes import build_dataset
 from maskdp_zoo.experts.td3 import Actor
-from maskdp_zoo.experts.train import export_actor, save_snapshot
+from maskdp_zoo.experts.export import export_actor, save_snapshot
 
 
 @pytest.fixture()

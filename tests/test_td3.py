@@ -12,7 +12,8 @@ import torch
 
 from maskdp_zoo.experts import ExpertActor, TD3Agent, TD3Config
 from maskdp_zoo.experts.td3 import NStepReplay
-from maskdp_zoo.experts.train import RunConfig, evaluate, load_checkpoint, save_checkpoint, train
+from maskdp_zoo.experts.export import evaluate
+from maskdp_zoo.experts.train import RunConfig, load_checkpoint, save_checkpoint, train
 
 warnings.filterwarnings("ignore", message=".*settotalmass.*")
 

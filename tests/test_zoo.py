@@ -16,7 +16,7 @@ from maskdp_zoo.evaluation.plots import all_charts
 from maskdp_zoo.evaluation.report import write
 from maskdp_zoo.evaluation.video import record
 from maskdp_zoo.experts.td3 import Actor
-from maskdp_zoo.experts.train import export_actor
+from maskdp_zoo.experts.export import export_actor
 from maskdp_zoo.zoo.benchmark import run_benchmark
 from maskdp_zoo.zoo.train import MODEL_TYPES, train_zoo_model
 

@@ -117,7 +117,8 @@ def run(args) -> int:
 def _evaluate_only(args) -> int:
     import torch
 
-    from maskdp_zoo.experts.train import default_export_dir, measure_export
+    from maskdp_zoo.experts.export import measure_export
+    from maskdp_zoo.experts.train import default_export_dir
 
     torch.set_num_threads(args.threads)
     export_dir = args.export_dir or (default_export_dir(*args.task) if args.task else None)
