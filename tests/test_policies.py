@@ -196,3 +196,16 @@ def test_hub_repo_id_is_read_from_the_local_cache_offline(tmp_path, monkeypatch)
     assert type(loaded) is GoalMLP
     for a, b in zip(loaded.parameters(), policy.parameters()):
         assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("per_sample", [False, True])
+def test_random_masking_keeps_states_and_actions_independently(per_sample):
+    model = tiny(MaskDP, ratio_per_sample=per_sample).model
+    visible = model.random_masking(256, 16, np.random.default_rng(0))  # [B, 2T]
+    states, actions = visible[:, 0::2], visible[:, 1::2]
+    assert visible.shape == (256, 32) and states.sum(1).min() >= 1 and actions.sum(1).min() >= 1
+    assert torch.equal(states.sum(1), actions.sum(1))  # same ratio for both ...
+    assert not torch.equal(states, actions)            # ... but drawn independently
+    counts = set(states.sum(1).tolist())
+    assert (len(counts) > 1) == per_sample  # one ratio per batch unless per sample
+    assert counts <= {max(1, round(16 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}

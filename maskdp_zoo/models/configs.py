@@ -52,6 +52,7 @@ class MaskDPConfig(ModelConfig):
     encoder_depth: int = 2
     decoder_depth: int = 1
     mask_ratios: tuple = MASK_RATIOS
+    ratio_per_sample: bool = False  # one mask ratio per row instead of per batch
     pos_scale: float = 0.5          # the official code halves the sin-cos table
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
 

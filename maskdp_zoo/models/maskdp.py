@@ -42,11 +42,13 @@ class MaskDPModel(nn.Module):
     def random_masking(self, batch_size: int, T: int, rng: np.random.Generator) -> torch.Tensor:
         """Which tokens stay visible: [B, 2T] bool, True = visible.
 
-        One mask ratio per batch, drawn from `mask_ratios`; states and actions are masked
-        independently (as the paper's text says), each keeping round(T * (1 - ratio)) >= 1.
+        A mask ratio drawn from `mask_ratios`, one per batch (the official code) or one per
+        row (`ratio_per_sample`); states and actions are masked independently (as the paper's
+        text says), each keeping round(T * (1 - ratio)) >= 1.
         """
-        ratio = float(rng.choice(self.cfg.mask_ratios))
-        n_keep = max(1, int(round(T * (1.0 - ratio))))
+        size = batch_size if self.cfg.ratio_per_sample else 1
+        ratios = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=size)
+        n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
         return interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0]
