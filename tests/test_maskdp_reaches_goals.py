@@ -3,8 +3,8 @@ a random policy, and closed loop is no worse than open loop.
 
 The data comes from a fixed state-feedback policy a = tanh(K s) with N(0, 0.2) action noise
 (a stand-in for an expert that needs no training); goals come from held-out episodes of the
-same policy. Seeds are fixed, so the numbers are the same on every run (measured: random
-26.4, MaskDP closed loop 22.5, open loop 22.8, the noise-free data policy 19.2).
+same policy. Seeds are fixed, so the numbers are the same on every run;
+`python benchmarks/small_goal_reaching.py` prints them, beside the baselines'.
 """
 from __future__ import annotations
 
