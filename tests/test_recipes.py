@@ -51,6 +51,17 @@ def test_rebuilding_datasets_is_byte_identical(expert_env):
     assert episode_paths(held)[0].read_bytes() != pa[0].read_bytes()  # other seeds
 
 
+def test_experts_load_through_from_pretrained(expert_env):
+    import maskdp_zoo
+    from maskdp_zoo.experts.actor import ExpertActor
+
+    expert = maskdp_zoo.from_pretrained("td3-walker-walk")
+    assert isinstance(expert, ExpertActor) and expert.act(np.zeros(24, np.float32)).shape == (6,)
+    assert {"name": "td3-walker-walk", "model_type": "td3-actor"}.items() <= maskdp_zoo.list_models()[0].items()
+    with pytest.raises(ValueError, match="take no overrides"):
+        maskdp_zoo.from_pretrained("td3-walker-walk", mode="open-loop")
+
+
 def test_mixed_dataset_records_its_proportions(expert_env):
     out = build_dataset("walker", "walk", "mixed", episodes=3, root=expert_env / "m", progress=False)
     meta = read_metadata(out)
