@@ -209,3 +209,13 @@ def test_random_masking_keeps_states_and_actions_independently(per_sample):
     counts = set(states.sum(1).tolist())
     assert (len(counts) > 1) == per_sample  # one ratio per batch unless per sample
     assert counts <= {max(1, round(16 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
+
+
+def test_joint_masking_is_one_subset_of_all_tokens():
+    model = tiny(MaskDP, mask_jointly=True).model
+    visible = model.random_masking(512, 16, np.random.default_rng(0))
+    counts = set(visible.sum(1).tolist())
+    assert len(counts) == 1 and counts <= {max(1, round(32 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
+    # unlike independent masking, a row may keep no action at all (as in a goal-reaching query)
+    rng = np.random.default_rng(1)
+    assert any(not model.random_masking(64, 16, rng)[:, 1::2].any(1).all() for _ in range(20))

@@ -53,6 +53,7 @@ class MaskDPConfig(ModelConfig):
     decoder_depth: int = 1
     mask_ratios: tuple = MASK_RATIOS
     ratio_per_sample: bool = False  # one mask ratio per row instead of per batch
+    mask_jointly: bool = False      # mask all 2T tokens as one set (official code) instead of s and a apart
     pos_scale: float = 0.5          # the official code halves the sin-cos table
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
 

@@ -48,6 +48,9 @@ class MaskDPModel(nn.Module):
         """
         size = batch_size if self.cfg.ratio_per_sample else 1
         ratios = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=size)
+        if self.cfg.mask_jointly:  # one random subset of all 2T tokens (may keep no action at all)
+            n_keep = np.maximum(1, np.round(2 * T * (1.0 - ratios)).astype(np.int64))[:, None]
+            return torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep)
         n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
