@@ -2,6 +2,7 @@
 on walker-walk data from a fixed state-feedback policy (no expert needed).
 
     python benchmarks/small_goal_reaching.py [--steps 3000] [--batch-size 32] [--lr 1e-3] [--seed 0]
+        [--maskdp-config '{"mask_jointly": true}']
 
 The data policy is a = tanh(K s) with N(0, 0.2) action noise (K fixed by the seed); 8
 episodes train, 2 held-out episodes give 24 goal-suite entries (budget T + 3). Every model
@@ -32,7 +33,10 @@ def main():
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--maskdp-config", default="{}",
+                   help='JSON of MaskDP config fields to try, e.g. \'{"mask_jointly": true}\'')
     args = p.parse_args()
+    maskdp_fields = {"width": 64, "context": 24, "heads": 4, **json.loads(args.maskdp_config)}
     torch.set_num_threads(1)
     K = np.random.default_rng(args.seed).normal(size=(6, 24)) / np.sqrt(24) * 2
     data_policy = lambda obs: np.tanh(K @ obs)  # noqa: E731
@@ -48,7 +52,7 @@ def main():
 
     out = {"random": dist(RandomPolicy(6, seed=0)),
            "data policy (noise-free)": dist(lambda o: np.tanh(o["observation"] @ K.T))}
-    models = {"MaskDP": lambda: MaskDP(preset("maskdp", "tiny", **WALKER, width=64, context=24, heads=4)),
+    models = {"MaskDP": lambda: MaskDP(preset("maskdp", "tiny", **WALKER, **maskdp_fields)),
               "Goal-MLP": lambda: GoalMLP(preset("goal-mlp", "tiny", **WALKER, width=256, context=24)),
               "Goal-GPT": lambda: GoalGPT(preset("goal-gpt", "tiny", **WALKER, width=64, context=24, heads=4))}
     seconds = {}
@@ -66,7 +70,7 @@ def main():
             out[name] = dist(model)
     best = min(out["Goal-MLP"], out["Goal-GPT"])
     print(json.dumps({"distances": out, "train_seconds": seconds, "steps": args.steps, "batch_size": args.batch_size,
-                      "lr": args.lr, "seed": args.seed,
+                      "lr": args.lr, "seed": args.seed, "maskdp_config": maskdp_fields,
                       "ratio_maskdp_closed_over_best_baseline": round(out["MaskDP (closed)"] / best, 3)}, indent=2))
 
 
