@@ -219,3 +219,21 @@ def test_joint_masking_is_one_subset_of_all_tokens():
     # unlike independent masking, a row may keep no action at all (as in a goal-reaching query)
     rng = np.random.default_rng(1)
     assert any(not model.random_masking(64, 16, rng)[:, 1::2].any(1).all() for _ in range(20))
+
+
+def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
+    env = gym.make("maskdp/walker-walk-multigoal-v0", suite=suite_paths[("walker", "walk", "multigoal")])
+    obs, _ = env.reset(options={"index": 0})
+    full = tiny(MaskDP)  # context 16
+    q, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    assert last == 65 and q["state_mask"].sum() == 6  # start + 5 goals, interpolated positions
+    window = tiny(MaskDP, long_queries="window")
+    q, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    assert last == 17 and q["state_mask"].sum() == 2  # no goal fits in 16 steps: the first is kept alone
+    wide = tiny(MaskDP, long_queries="window", context=32)
+    q, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    assert last == 29 and q["state_mask"].sum() == 3  # goals at 17 and 29 fit, 41.. wait their turn
+    actions, info = rollout(window, env, 0)
+    assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
+    with pytest.raises(ValueError, match="long_queries"):
+        tiny(MaskDP, long_queries="stretch")

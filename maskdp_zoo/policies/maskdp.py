@@ -7,7 +7,10 @@
   the future is masked; take the action at the current step.
 
 `mode="closed-loop"` re-plans every step with the remaining budget; `mode="open-loop"`
-executes the plan's actions in order and only re-plans once they run out.
+executes the plan's actions in order and only re-plans once they run out. A multi-goal
+query longer than the trained context interpolates the positional table
+(`long_queries="interpolate"`, the paper's way) or keeps only the goals inside the context
+(`long_queries="window"`; in closed loop the later goals come into view as time passes).
 """
 from __future__ import annotations
 
@@ -31,6 +34,8 @@ class MaskDP(Policy):
         super().__init__(config)
         if self.config.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}; got {self.config.mode!r}")
+        if self.config.long_queries not in ("interpolate", "window"):
+            raise ValueError(f"long_queries must be 'interpolate' or 'window'; got {self.config.long_queries!r}")
         self.model = MaskDPModel(self.config)
 
     @property
@@ -127,6 +132,9 @@ class MaskDP(Policy):
             p = max(int(t) - slack, 1, last + 1)
             steps.append(p)
             last = p
+        if self.config.long_queries == "window":  # only the goals inside the trained context (at least one)
+            inside = [p for p in steps if p < self.config.context] or steps[:1]
+            goals, steps, last = goals[:len(inside)], inside, inside[-1]
         q = self._empty(last + 1)
         q["states"][0], q["state_mask"][0] = state, True
         for g, p in zip(goals, steps):
