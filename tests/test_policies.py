@@ -237,3 +237,14 @@ def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
     with pytest.raises(ValueError, match="long_queries"):
         tiny(MaskDP, long_queries="stretch")
+
+
+def test_position_encodings():
+    tokens = tiny(MaskDP).model
+    steps = tiny(MaskDP, position_encoding="timesteps").model
+    pt, ps = tokens.positions(10), steps.positions(10)
+    assert pt.shape == ps.shape == (10, 32)
+    assert not torch.equal(pt[0], pt[1]) and torch.equal(ps[0], ps[1]) and not torch.equal(ps[1], ps[2])
+    assert steps.positions(80).shape == (80, 32)  # beyond the context (16 steps): interpolated
+    with pytest.raises(ValueError, match="position_encoding"):
+        tiny(MaskDP, position_encoding="learned")

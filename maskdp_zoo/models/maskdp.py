@@ -27,7 +27,10 @@ class MaskDPModel(nn.Module):
         W = cfg.width
         self.state_embed = nn.Linear(cfg.obs_dim, W)
         self.action_embed = nn.Linear(cfg.action_dim, W)
-        self.register_buffer("pos_table", sincos_table(2 * cfg.context, W) * cfg.pos_scale, persistent=False)
+        if cfg.position_encoding not in ("tokens", "timesteps"):
+            raise ValueError(f"position_encoding must be 'tokens' or 'timesteps'; got {cfg.position_encoding!r}")
+        rows = 2 * cfg.context if cfg.position_encoding == "tokens" else cfg.context
+        self.register_buffer("pos_table", sincos_table(rows, W) * cfg.pos_scale, persistent=False)
         self.encoder = Transformer(W, cfg.encoder_depth, cfg.heads)
         self.mask_token = nn.Parameter(torch.zeros(1, 1, W))
         self.decoder_state_proj = nn.Linear(W, W)
@@ -60,7 +63,14 @@ class MaskDPModel(nn.Module):
     def embed(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """states [B, T, D], actions [B, T, A] -> tokens [B, 2T, W] with positions."""
         tokens = interleave(self.state_embed(states), self.action_embed(actions))
-        return tokens + positions(self.pos_table, tokens.shape[1])
+        return tokens + self.positions(tokens.shape[1])
+
+    def positions(self, L: int) -> torch.Tensor:
+        """[L, W] positional rows for L interleaved tokens: one per token (the paper), or one
+        per timestep shared by s_t and a_t (`position_encoding="timesteps"`)."""
+        if self.cfg.position_encoding == "tokens":
+            return positions(self.pos_table, L)
+        return positions(self.pos_table, (L + 1) // 2).repeat_interleave(2, dim=0)[:L]
 
     def forward_encoder(self, tokens: torch.Tensor, visible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode the visible tokens only. tokens [B, L, W], visible [B, L] -> latent [B, K, W], pad [B, K].
@@ -89,7 +99,7 @@ class MaskDPModel(nn.Module):
         full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
         s_tok, a_tok = split(full)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
-        x = x + positions(self.pos_table, L)
+        x = x + self.positions(L)
         attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
         s_out, a_out = split(self.decoder(x, attn_mask=attn))
         return self.state_head(s_out), self.action_head(a_out)
