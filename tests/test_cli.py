@@ -1,0 +1,27 @@
+"""Every subcommand has a useful --help; bad arguments are refused with a clear message."""
+from __future__ import annotations
+
+import pytest
+
+from maskdp_zoo.cli import COMMANDS, main
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_help(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    assert f"maskdp-zoo {command}" in out and len(out) > 200
+
+
+def test_unknown_task_is_refused(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["collect", "--task", "dog-walk", "--out", "x"])
+    assert exit_.value.code == 2
+    assert "unknown domain 'dog': expected one of ['cheetah', 'quadruped', 'walker']" in capsys.readouterr().err
+
+
+def test_unknown_model_lists_what_is_available():
+    with pytest.raises(ValueError, match="unknown model 'maskdp-nowhere'.*Available bundled models"):
+        main(["eval", "--model", "maskdp-nowhere", "--task", "walker-walk", "--seeds", "0"])
