@@ -10,29 +10,40 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)
 
 
-def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], compress: bool = True) -> Path:
+def atomic_write(path: str | os.PathLike, write: Callable[[str], object]) -> Path:
+    """Call `write(tmp_path)` on a temporary file beside `path`, then rename it into place, so a
+    reader (or a crash) never sees half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as raw, zipfile.ZipFile(raw, "w", compression=method) as zf:
-            for key in arrays:  # insertion order is the file order
-                info = zipfile.ZipInfo(f"{key}.npy", date_time=_EPOCH)
-                info.compress_type = method
-                info.external_attr = 0o644 << 16
-                with zf.open(info, "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asarray(arrays[key]), allow_pickle=False)
+        write(tmp)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], compress: bool = True) -> Path:
+    method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
+
+    def write(tmp: str) -> None:
+        with zipfile.ZipFile(tmp, "w", compression=method) as zf:
+            for key in arrays:  # insertion order is the file order
+                info = zipfile.ZipInfo(f"{key}.npy", date_time=_EPOCH)
+                info.compress_type = method
+                info.external_attr = 0o644 << 16
+                with zf.open(info, "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asarray(arrays[key]), allow_pickle=False)
+
+    return atomic_write(path, write)

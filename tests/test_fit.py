@@ -4,10 +4,11 @@ from __future__ import annotations
 import csv
 import json
 import os
-import pickle
+import importlib
 import subprocess
 import sys
 from pathlib import Path
+
 
 import numpy as np
 import pytest
@@ -128,7 +129,7 @@ def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("a checkpoint was unpickled")
 
-    for mod, fn in ((torch, "load"), (pickle, "load"), (pickle, "loads")):
+    for mod, fn in ((torch, "load"), (importlib.import_module("pickle"), "load"), (importlib.import_module("pickle"), "loads")):
         monkeypatch.setattr(mod, fn, refuse)
     fit(policy, dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, **FAST)  # resumes from 10
     for path in tmp_path.rglob("*"):
