@@ -22,21 +22,14 @@ import maskdp_zoo
 from envs.suite import bundled_suites, generate_goal_suite, suite_name
 from maskdp_zoo import MaskDP, preset
 from maskdp_zoo.data import collect, read_episodes
-from maskdp_zoo.evaluation import run_suite
+from maskdp_zoo.evaluation import run_sequential, run_suite
 
 
 def one_at_a_time(policy, env_id, suite, entries):
     env = gym.make(env_id, suite=suite)
-    steps = 0
     t0 = time.perf_counter()
-    for i in range(entries):
-        policy.reset()
-        obs, _ = env.reset(options={"index": i})
-        done = False
-        while not done:
-            obs, _, term, trunc, _ = env.step(policy.act(obs))
-            done, steps = term or trunc, steps + 1
-    return steps, time.perf_counter() - t0
+    infos = run_sequential(policy, env, range(entries))
+    return sum(info["step"] for info in infos), time.perf_counter() - t0
 
 
 def main():

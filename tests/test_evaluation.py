@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from maskdp_zoo import GoalGPT, MaskDP, preset
-from maskdp_zoo.evaluation import RandomPolicy, run_suite, score
+from maskdp_zoo.evaluation import RandomPolicy, run_sequential, run_suite, score
 from maskdp_zoo.evaluation.report import markdown, write
 
 WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
@@ -17,16 +17,7 @@ WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
 
 def sequential(policy, kind, path, n, horizon=60):
     env = gym.make(f"maskdp/walker-walk-{kind}-v0", suite=path, **({"horizon": horizon} if kind == "prompt" else {}))
-    out = []
-    for i in range(n):
-        policy.reset()
-        obs, info = env.reset(options={"index": i})
-        done = False
-        while not done:
-            obs, r, term, trunc, info = env.step(policy.act(obs))
-            done = term or trunc
-        out.append(info)
-    return out
+    return run_sequential(policy, env, range(n))
 
 
 @pytest.mark.parametrize("kind", ["goal", "multigoal", "prompt"])

@@ -79,6 +79,21 @@ def run_suite(policy, domain: str, task: str, kind: str, seed: int = 0, num_envs
     return {"entries": [results[i] for i in entries], "seconds": time.time() - t0, "num_envs": num_envs}
 
 
+def run_sequential(policy, env: gym.Env, entries) -> list[dict]:
+    """The reference path: one env, one suite entry at a time; returns each episode's final info
+    (its "step" is the episode's length). `run_suite` must score exactly what this scores."""
+    infos = []
+    for i in entries:
+        policy.reset()
+        obs, info = env.reset(options={"index": int(i)})
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(policy.act(obs))
+            done = terminated or truncated
+        infos.append(info)
+    return infos
+
+
 def _record(kind: str, infos: dict, k: int) -> dict:
     if kind == "goal":
         return {"min_distance": float(infos["min_distance"][k])}
