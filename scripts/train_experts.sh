@@ -58,6 +58,9 @@ run_queue() {
 
 case "${1:-run}" in
   run)
+    if ! maskdp-zoo --help > /dev/null 2>&1; then
+      echo "maskdp-zoo is not installed here (pip install torch==2.13.0 && pip install -e .); not starting"; exit 1
+    fi
     for q in A B; do
       if [ -f "$ROOT/queue-$q.pid" ] && kill -0 "$(cat "$ROOT/queue-$q.pid")" 2>/dev/null; then
         echo "queue $q is already running (pid $(cat "$ROOT/queue-$q.pid")); not starting another"; exit 1
