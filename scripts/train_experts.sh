@@ -12,7 +12,8 @@
 #
 # Targets (deterministic 1000-step return): walker stand >= 900, walk >= 850, run >= 500,
 # cheetah run >= 500, run_backward >= 400, quadruped walk >= 600, run >= 400. The
-# --stop-at-return values below leave a margin above them.
+# --stop-at-return values below leave a margin above them (a periodic evaluation is 5
+# episodes; the final one, 10, must still reach the target).
 set -u
 cd "$(dirname "$0")/.."
 ROOT=runs/experts
@@ -23,12 +24,12 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
 QUEUE_A=(
   "walker-stand    300000  940 20000,50000,100000,200000"
   "walker-walk     600000  920 30000,100000,200000,400000"
-  "walker-run     1000000  620 50000,200000,400000,700000"
+  "walker-run     1000000  560 50000,200000,400000,700000"
   "quadruped-run  1500000  520 50000,200000,500000,900000"
 )
 QUEUE_B=(
   "cheetah-run           500000  620 30000,100000,200000,350000"
-  "cheetah-run_backward  500000  520 30000,100000,200000,350000"
+  "cheetah-run_backward  500000  460 30000,100000,200000,350000"
   "quadruped-walk       1000000  750 50000,200000,400000,700000"
 )
 
