@@ -1,62 +1,121 @@
 """How fast does each model learn the data's own policy? MaskDP against Goal-MLP at equal steps.
 
-    python benchmarks/action_imitation.py [--steps 1000 3000] [--maskdp-config '{}']
+    python benchmarks/action_imitation.py [--data feedback|expert] [--steps 1000 3000]
+        [--maskdp-config '{}'] [--lr 1e-3] [--batch-size 32]
 
-Walker-walk data from a fixed feedback policy a = tanh(K s) (+ N(0, 0.2) noise, 8 episodes).
-On held-out windows, each model predicts the first action of a goal query (state 0 and the
-state 18 steps later known); the error is measured against the noise-free policy tanh(K s_0).
-MaskDP gets it by inpainting (a masked action token must read the state token beside it);
-Goal-MLP reads [s_0; g] directly. Prints the mean squared error of each, the policy's variance
-(the error of a constant guess) and the ratio MaskDP / Goal-MLP per step budget.
+Data:
+- ``feedback`` (default, no expert needed): walker-walk episodes of a fixed feedback policy
+  a = tanh(K s) with N(0, 0.2) action noise, 8 train and 2 held-out episodes;
+- ``expert``: the near-expert datasets of walker stand and walk (our committed TD3 experts,
+  N(0, 0.2) noise), held-out windows from their held-out datasets; both are rebuilt into the
+  dataset cache if missing.
+
+On 256 held-out windows of 19 steps each model predicts the first action, and its error is
+measured against the noise-free data policy at state 0 (tanh(K s_0), or the expert's own
+action). Two queries:
+- ``goal``: state 0 and the state 18 steps later known (what goal reaching asks). MaskDP
+  inpaints it; Goal-MLP reads [s_0; s_18].
+- ``all_states`` (MaskDP only): every state of the window known, no action. The action at
+  step 0 then follows from s_0 alone (the policy) or from s_0 and s_1 (inverse dynamics), so
+  a large error here means the action tokens do not read the state tokens beside them.
+
+MaskDP is the zoo preset (2 encoder + 1 decoder layers) at width 64; Goal-MLP is 2 layers of
+256. Each step budget continues the same run (fit resumes), so one call prints a learning curve.
+Prints mean squared errors, the policy's variance (the error of a constant guess) and the
+ratio MaskDP / Goal-MLP on the goal query.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import tempfile
+import time
+import warnings
 
 import numpy as np
 import torch
 
 from maskdp_zoo import GoalMLP, MaskDP, preset
 from maskdp_zoo.data import TrajectoryDataset, collect
+from maskdp_zoo.data.recipes import build_dataset, dataset_dir, expert_dir
+from maskdp_zoo.experts.actor import ExpertActor
 
 WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
+WINDOW, GOAL_STEP, N = 19, 18, 256
+
+
+def feedback_data(tmp: str):
+    K = np.random.default_rng(0).normal(size=(6, 24)) / np.sqrt(24) * 2
+    policy = lambda o: np.tanh(K @ o)  # noqa: E731
+    collect("maskdp/walker-walk-v0", policy, 8, 0.2, 0, f"{tmp}/train", progress=False)
+    collect("maskdp/walker-walk-v0", policy, 2, 0.2, 100, f"{tmp}/held", progress=False)
+    S, A = TrajectoryDataset.from_directories(f"{tmp}/held").sample(N, WINDOW, np.random.default_rng(5))
+    return TrajectoryDataset.from_directories(f"{tmp}/train"), [("walk", S, A, np.tanh(S[:, 0] @ K.T))]
+
+
+def expert_data():
+    train_dirs, evals = [], []
+    for task in ("stand", "walk"):
+        for kind in ("near-expert", "heldout"):
+            if not (dataset_dir("walker", task, kind) / "metadata.json").exists():
+                build_dataset("walker", task, kind, progress=False)
+        train_dirs.append(dataset_dir("walker", task, "near-expert"))
+        held = TrajectoryDataset.from_directories([dataset_dir("walker", task, "heldout")])
+        S, A = held.sample(N, WINDOW, np.random.default_rng(5))
+        evals.append((task, S, A, ExpertActor.from_dir(expert_dir("walker", task)).act(S[:, 0])))
+    return TrajectoryDataset.from_directories(train_dirs), evals
+
+
+def maskdp_first_action(model: MaskDP, S, A, known_steps) -> np.ndarray:
+    known = np.zeros(S.shape[:2], bool)
+    known[:, known_steps] = True
+    _, actions = model.inpaint(S, np.zeros_like(A), known, np.zeros_like(known))
+    return actions[:, 0]
+
+
+def mse(a, b) -> float:
+    return round(float(((a - b) ** 2).mean()), 4)
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", choices=("feedback", "expert"), default="feedback")
     p.add_argument("--steps", type=int, nargs="+", default=[1000, 3000])
     p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--maskdp-config", default="{}")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--maskdp-config", default="{}", help="JSON of MaskDP config fields, e.g. '{\"width\": 128}'")
     args = p.parse_args()
     torch.set_num_threads(1)
-    K = np.random.default_rng(0).normal(size=(6, 24)) / np.sqrt(24) * 2
     tmp = tempfile.mkdtemp()
-    collect("maskdp/walker-walk-v0", lambda o: np.tanh(K @ o), 8, 0.2, 0, f"{tmp}/train", progress=False)
-    collect("maskdp/walker-walk-v0", lambda o: np.tanh(K @ o), 2, 0.2, 100, f"{tmp}/held", progress=False)
-    train = TrajectoryDataset.from_directories(f"{tmp}/train")
-    S, A = TrajectoryDataset.from_directories(f"{tmp}/held").sample(256, 19, np.random.default_rng(5))
-    target = np.tanh(S[:, 0] @ K.T)
-    known = np.zeros((256, 19), bool)
-    known[:, [0, 18]] = True
-    rows = []
-    for steps in args.steps:
-        torch.manual_seed(0)
-        m = MaskDP(preset("maskdp", "tiny", **WALKER, **{"width": 64, "context": 24, "heads": 4,
-                                                        **json.loads(args.maskdp_config)}))
-        m.fit(train, steps=steps, batch_size=32, lr=args.lr, seed=0, progress=False)
-        _, acts = m.inpaint(S, np.zeros_like(A), known, np.zeros_like(known))
-        torch.manual_seed(0)
-        g = GoalMLP(preset("goal-mlp", "tiny", **WALKER, width=256, context=24))
-        g.fit(train, steps=steps, batch_size=32, lr=args.lr, seed=0, progress=False)
-        with torch.no_grad():
-            ga = g.model(g.normalize(torch.tensor(S[:, 0])), g.normalize(torch.tensor(S[:, 18]))).numpy()
-        mse_m, mse_g = float(((acts[:, 0] - target) ** 2).mean()), float(((ga - target) ** 2).mean())
-        rows.append({"steps": steps, "maskdp_mse": round(mse_m, 4), "goal_mlp_mse": round(mse_g, 4),
-                     "policy_variance": round(float(target.var(0).mean()), 4),
-                     "ratio_maskdp_over_goal_mlp": round(mse_m / mse_g, 2)})
-    print(json.dumps({"lr": args.lr, "batch_size": 32, "maskdp_config": json.loads(args.maskdp_config),
+    train, evals = feedback_data(tmp) if args.data == "feedback" else expert_data()
+    maskdp_fields = {"width": 64, "context": 24 if args.data == "feedback" else 32, "heads": 4,
+                     **json.loads(args.maskdp_config)}
+    torch.manual_seed(0)
+    maskdp = MaskDP(preset("maskdp", "zoo", **WALKER, **maskdp_fields))
+    torch.manual_seed(0)
+    goal_mlp = GoalMLP(preset("goal-mlp", "tiny", **WALKER, width=256, context=maskdp_fields["context"]))
+    rows, seconds = [], {"MaskDP": 0.0, "Goal-MLP": 0.0}
+    for steps in sorted(args.steps):
+        for name, model in (("MaskDP", maskdp), ("Goal-MLP", goal_mlp)):
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():  # a longer budget resumes the same run: "changed arguments"
+                warnings.simplefilter("ignore")
+                model.fit(train, steps=steps, batch_size=args.batch_size, lr=args.lr, seed=0, progress=False,
+                          run_dir=f"{tmp}/runs/{name}", checkpoint_every=10 ** 9)
+            seconds[name] += time.perf_counter() - t0
+        row = {"steps": steps}
+        for task, S, A, target in evals:
+            with torch.no_grad():
+                g = goal_mlp.model(goal_mlp.normalize(torch.tensor(S[:, 0])),
+                                   goal_mlp.normalize(torch.tensor(S[:, GOAL_STEP]))).numpy()
+            m_goal = mse(maskdp_first_action(maskdp, S, A, [0, GOAL_STEP]), target)
+            row[task] = {"maskdp_goal": m_goal, "goal_mlp_goal": mse(g, target),
+                         "maskdp_all_states": mse(maskdp_first_action(maskdp, S, A, list(range(WINDOW))), target),
+                         "policy_variance": round(float(target.var(0).mean()), 4),
+                         "ratio_maskdp_over_goal_mlp": round(m_goal / max(mse(g, target), 1e-8), 2)}
+        rows.append(row)
+    print(json.dumps({"data": args.data, "lr": args.lr, "batch_size": args.batch_size, "seed": 0,
+                      "maskdp_config": maskdp_fields, "train_seconds": {k: round(v, 1) for k, v in seconds.items()},
                       "rows": rows}, indent=2))
 
 

@@ -248,3 +248,23 @@ def test_position_encodings():
     assert steps.positions(80).shape == (80, 32)  # beyond the context (16 steps): interpolated
     with pytest.raises(ValueError, match="position_encoding"):
         tiny(MaskDP, position_encoding="learned")
+
+
+def test_masked_loss_scores_only_masked_tokens():
+    total, masked = tiny(MaskDP).model, tiny(MaskDP, loss="masked").model
+    rng = np.random.default_rng(0)
+    s, a = torch.randn(4, 16, 24), torch.rand(4, 16, 6) * 2 - 1
+    visible = total.random_masking(4, 16, rng)
+    ps, pa = torch.randn(4, 16, 24), torch.rand(4, 16, 6) * 2 - 1
+    ps2, pa2 = ps.clone(), pa.clone()  # change the predictions at visible tokens only
+    ps2[visible[:, 0::2]] += 5.0
+    pa2[visible[:, 1::2]] -= 5.0
+    loss_t, _ = total.forward_loss(s, a, ps, pa, visible)
+    loss_t2, _ = total.forward_loss(s, a, ps2, pa2, visible)
+    loss_m, logs = masked.forward_loss(s, a, ps, pa, visible)
+    loss_m2, _ = masked.forward_loss(s, a, ps2, pa2, visible)
+    assert loss_t2 > loss_t and torch.allclose(loss_m, loss_m2)
+    assert torch.allclose(loss_t, ((ps - s) ** 2).mean() + ((pa - a) ** 2).mean())
+    assert set(logs) == {"loss", "state_loss", "action_loss"}
+    with pytest.raises(ValueError, match="loss"):
+        tiny(MaskDP, loss="l1")

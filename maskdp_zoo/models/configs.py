@@ -56,6 +56,7 @@ class MaskDPConfig(ModelConfig):
     mask_jointly: bool = False      # mask all 2T tokens as one set (official code) instead of s and a apart
     pos_scale: float = 0.5          # the official code halves the sin-cos table
     position_encoding: str = "tokens"  # sin-cos over the 2T tokens (paper), or "timesteps" (s_t, a_t share one)
+    loss: str = "total"             # MSE over every token (paper), or "masked": over the masked tokens only
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
     long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
 

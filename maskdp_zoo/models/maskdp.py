@@ -3,7 +3,8 @@
 Pretraining (`forward`): embed states and actions separately, add fixed sin-cos positions,
 keep a random subset of tokens (`random_masking`), encode only the visible tokens
 (`forward_encoder`), put them back among shared mask tokens and decode the whole trajectory
-(`forward_decoder`), and score every token, masked and visible (`forward_loss`).
+(`forward_decoder`), and score every token, masked and visible (`forward_loss`; `loss="masked"`
+scores the masked ones only).
 
 Downstream use is `inpaint`: any mix of known states and actions in, the completed
 trajectory out. Goal reaching and prompting are special cases of it (see policies/maskdp.py).
@@ -27,6 +28,8 @@ class MaskDPModel(nn.Module):
         W = cfg.width
         self.state_embed = nn.Linear(cfg.obs_dim, W)
         self.action_embed = nn.Linear(cfg.action_dim, W)
+        if cfg.loss not in ("total", "masked"):
+            raise ValueError(f"loss must be 'total' or 'masked'; got {cfg.loss!r}")
         if cfg.position_encoding not in ("tokens", "timesteps"):
             raise ValueError(f"position_encoding must be 'tokens' or 'timesteps'; got {cfg.position_encoding!r}")
         rows = 2 * cfg.context if cfg.position_encoding == "tokens" else cfg.context
@@ -108,13 +111,21 @@ class MaskDPModel(nn.Module):
         latent, _ = self.forward_encoder(self.embed(states, actions), visible)
         return self.forward_decoder(latent, visible, valid)
 
-    @staticmethod
-    def forward_loss(states, actions, pred_states, pred_actions) -> tuple[torch.Tensor, dict]:
-        """MSE over all tokens, masked and visible (the paper's "total" loss)."""
-        state_loss = F.mse_loss(pred_states, states)
-        action_loss = F.mse_loss(pred_actions, actions)
-        loss = state_loss + action_loss
-        return loss, {"loss": loss.item(), "state_loss": state_loss.item(), "action_loss": action_loss.item()}
+    def forward_loss(self, states, actions, pred_states, pred_actions, visible) -> tuple[torch.Tensor, dict]:
+        """MSE over all tokens, masked and visible (the paper's "total" loss), or over the
+        masked tokens only (`loss="masked"`, the official code's other option: each token's
+        error is its mean over dimensions, averaged over the masked tokens)."""
+        err_s = (pred_states - states).pow(2)  # [B, T, D]
+        err_a = (pred_actions - actions).pow(2)  # [B, T, A]
+        state_loss, action_loss = err_s.mean(), err_a.mean()
+        logs = {"state_loss": state_loss.item(), "action_loss": action_loss.item()}
+        if self.cfg.loss == "total":
+            loss = state_loss + action_loss
+        else:
+            masked = (~visible).float()  # [B, 2T]
+            per_token = interleave(err_s.mean(-1, keepdim=True), err_a.mean(-1, keepdim=True))[..., 0]
+            loss = (per_token * masked).sum() / masked.sum().clamp(min=1.0)
+        return loss, {"loss": loss.item(), **logs}
 
     @torch.no_grad()
     def inpaint(self, states, actions, state_known, action_known, length=None):
