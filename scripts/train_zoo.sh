@@ -13,7 +13,7 @@ mkdir -p runs/zoo
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
 STEPS=${STEPS:-20000}
 BATCH=${BATCH:-64}
-LR=${LR:-3e-4}
+LR=${LR:-1e-3}
 
 queue() {
   for spec in "$@"; do
