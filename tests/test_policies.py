@@ -268,3 +268,15 @@ def test_masked_loss_scores_only_masked_tokens():
     assert set(logs) == {"loss", "state_loss", "action_loss"}
     with pytest.raises(ValueError, match="loss"):
         tiny(MaskDP, loss="l1")
+
+
+def test_action_free_rows_hide_every_action_of_some_rows():
+    rng = np.random.default_rng(0)
+    base = tiny(MaskDP).model.random_masking(400, 16, np.random.default_rng(0))
+    assert base[:, 1::2].any(1).all()  # independent masking always keeps an action
+    for jointly in (False, True):
+        visible = tiny(MaskDP, action_free_rows=0.5, mask_jointly=jointly).model.random_masking(400, 16, rng)
+        free = ~visible[:, 1::2].any(1)
+        assert 0.3 < free.float().mean() < 0.7 and visible.any(1).all()  # every row still keeps a token
+    with pytest.raises(ValueError, match="action_free_rows"):
+        tiny(MaskDP, action_free_rows=1.5)

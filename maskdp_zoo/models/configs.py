@@ -57,6 +57,7 @@ class MaskDPConfig(ModelConfig):
     pos_scale: float = 0.5          # the official code halves the sin-cos table
     position_encoding: str = "tokens"  # sin-cos over the 2T tokens (paper), or "timesteps" (s_t, a_t share one)
     loss: str = "total"             # MSE over every token (paper), or "masked": over the masked tokens only
+    action_free_rows: float = 0.0   # probability that a row also masks all its actions, as goal queries do
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
     long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
 

@@ -28,6 +28,8 @@ class MaskDPModel(nn.Module):
         W = cfg.width
         self.state_embed = nn.Linear(cfg.obs_dim, W)
         self.action_embed = nn.Linear(cfg.action_dim, W)
+        if not 0.0 <= cfg.action_free_rows <= 1.0:
+            raise ValueError(f"action_free_rows is a probability in [0, 1]; got {cfg.action_free_rows}")
         if cfg.loss not in ("total", "masked"):
             raise ValueError(f"loss must be 'total' or 'masked'; got {cfg.loss!r}")
         if cfg.position_encoding not in ("tokens", "timesteps"):
@@ -50,17 +52,27 @@ class MaskDPModel(nn.Module):
 
         A mask ratio drawn from `mask_ratios`, one per batch (the official code) or one per
         row (`ratio_per_sample`); states and actions are masked independently (as the paper's
-        text says), each keeping round(T * (1 - ratio)) >= 1.
+        text says), each keeping round(T * (1 - ratio)) >= 1. With `action_free_rows` > 0,
+        that fraction of rows also hides all its actions, the pattern of a goal query.
         """
         size = batch_size if self.cfg.ratio_per_sample else 1
         ratios = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=size)
         if self.cfg.mask_jointly:  # one random subset of all 2T tokens (may keep no action at all)
             n_keep = np.maximum(1, np.round(2 * T * (1.0 - ratios)).astype(np.int64))[:, None]
-            return torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep)
+            return self._drop_actions(torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep), rng)
         n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
-        return interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0]
+        return self._drop_actions(interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng)
+
+    def _drop_actions(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
+        """With probability `action_free_rows`, a row (that keeps a state) also hides every action."""
+        p = float(self.cfg.action_free_rows)
+        if p <= 0.0:
+            return visible
+        rows = torch.from_numpy(rng.random(visible.shape[0]) < p) & visible[:, 0::2].any(1)
+        visible[rows, 1::2] = False
+        return visible
 
     # ------------------------------------------------------------------ network
     def embed(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
