@@ -1,7 +1,7 @@
 """How fast does each model learn the data's own policy? MaskDP against Goal-MLP at equal steps.
 
     python benchmarks/action_imitation.py [--data feedback|expert] [--steps 1000 3000]
-        [--maskdp-config '{}'] [--lr 1e-3] [--batch-size 32]
+        [--maskdp-config '{}'] [--lr 1e-3] [--batch-size 32] [--seed 0]
 
 Data:
 - ``feedback`` (default, no expert needed): walker-walk episodes of a fixed feedback policy
@@ -84,15 +84,16 @@ def main():
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--maskdp-config", default="{}", help="JSON of MaskDP config fields, e.g. '{\"width\": 128}'")
+    p.add_argument("--seed", type=int, default=0, help="initialisation and training seed (the evaluation windows stay fixed)")
     args = p.parse_args()
     torch.set_num_threads(1)
     tmp = tempfile.mkdtemp()
     train, evals = feedback_data(tmp) if args.data == "feedback" else expert_data()
     maskdp_fields = {"width": 64, "context": 24 if args.data == "feedback" else 32, "heads": 4,
                      **json.loads(args.maskdp_config)}
-    torch.manual_seed(0)
+    torch.manual_seed(args.seed)
     maskdp = MaskDP(preset("maskdp", "zoo", **WALKER, **maskdp_fields))
-    torch.manual_seed(0)
+    torch.manual_seed(args.seed)
     goal_mlp = GoalMLP(preset("goal-mlp", "tiny", **WALKER, width=256, context=maskdp_fields["context"]))
     rows, seconds = [], {"MaskDP": 0.0, "Goal-MLP": 0.0}
     for steps in sorted(args.steps):
@@ -100,7 +101,7 @@ def main():
             t0 = time.perf_counter()
             with warnings.catch_warnings():  # a longer budget resumes the same run: "changed arguments"
                 warnings.simplefilter("ignore")
-                model.fit(train, steps=steps, batch_size=args.batch_size, lr=args.lr, seed=0, progress=False,
+                model.fit(train, steps=steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed, progress=False,
                           run_dir=f"{tmp}/runs/{name}", checkpoint_every=10 ** 9)
             seconds[name] += time.perf_counter() - t0
         row = {"steps": steps}
@@ -114,7 +115,7 @@ def main():
                          "policy_variance": round(float(target.var(0).mean()), 4),
                          "ratio_maskdp_over_goal_mlp": round(m_goal / max(mse(g, target), 1e-8), 2)}
         rows.append(row)
-    print(json.dumps({"data": args.data, "lr": args.lr, "batch_size": args.batch_size, "seed": 0,
+    print(json.dumps({"data": args.data, "lr": args.lr, "batch_size": args.batch_size, "seed": args.seed,
                       "maskdp_config": maskdp_fields, "train_seconds": {k: round(v, 1) for k, v in seconds.items()},
                       "rows": rows}, indent=2))
 

@@ -14,17 +14,24 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
 STEPS=${STEPS:-20000}
 BATCH=${BATCH:-64}
 LR=${LR:-1e-3}
+NICE=${NICE:-0}  # 0: the zoo takes precedence over expert training (nice 10) on shared cores
 
 queue() {
   for spec in "$@"; do
     read -r domain model <<< "$spec"
     echo "[$(date '+%F %T')] $model-$domain: $STEPS steps, batch $BATCH, lr $LR"
-    nice -n 10 maskdp-zoo train-zoo --domain "$domain" --model "$model" --steps "$STEPS" --batch-size "$BATCH" \
+    nice -n "$NICE" maskdp-zoo train-zoo --domain "$domain" --model "$model" --steps "$STEPS" --batch-size "$BATCH" \
       --lr "$LR" --threads 1 >> "runs/zoo/$model-$domain.log" 2>&1
     echo "[$(date '+%F %T')] $model-$domain exited with $?"
   done
 }
 
-queue "walker maskdp" "walker goal-mlp" "cheetah maskdp" "cheetah goal-mlp" "quadruped maskdp" "quadruped goal-mlp" &
-queue "walker goal-gpt" "walker gpt" "cheetah goal-gpt" "cheetah gpt" "quadruped goal-gpt" "quadruped gpt" &
+# Balanced by measured cost at the zoo preset (1 thread, 20k steps): MaskDP ~50 min, Goal-GPT
+# ~35, GPT ~70, Goal-MLP ~5. A domain finishes before the next one starts. DOMAINS lists the
+# domains whose experts are final (quadruped joins once its two experts meet their targets).
+DOMAINS=${DOMAINS:-walker cheetah}
+A=() B=()
+for d in $DOMAINS; do A+=("$d maskdp" "$d goal-gpt"); B+=("$d gpt" "$d goal-mlp"); done
+queue "${A[@]}" &
+queue "${B[@]}" &
 wait

@@ -66,3 +66,23 @@ def test_report_writes_json_and_markdown(tmp_path):
     text = md.read_text()
     assert "| walker-walk | m | 1.23 ± 0.10 |" in text and "| walker-walk | m | 20 | 10.0 ± 1.0 | 12.0 ± 0.0 | 0.83 ± 0.01 |" in text
     assert text == markdown(results)
+
+
+def _goal_rows(kind, task, distances):
+    per_goal = lambda d: {"per_goal": {"mean": [d] * 5, "std": [0.0] * 5}} if kind == "multigoal" else {}  # noqa: E731
+    return [{"task": task, "kind": kind, "method": m, "seeds": [0], "limit": None, "horizon": None,
+             "summary": {"distance": {"mean": d, "std": 0.0}, **per_goal(d)}} for m, d in distances.items()]
+
+
+def test_comparison_tables_bold_the_best_learned_method_and_check_the_targets():
+    results = (_goal_rows("goal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 0.1})
+               + _goal_rows("goal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 9.0})
+               # multi goal is judged per domain, on the mean over its tasks: (1 + 4) / 2 > (2 + 2) / 2
+               + _goal_rows("multigoal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0})
+               + _goal_rows("multigoal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0}))
+    text = markdown(results)
+    assert "| walker-walk | **1.00 ± 0.00** | 2.00 ± 0.00 | 3.00 ± 0.00 | 0.10 ± 0.00 |" in text  # random never bold
+    assert "| walker-run | 4.00 ± 0.00 | **2.00 ± 0.00** | 3.00 ± 0.00 | 9.00 ± 0.00 |" in text
+    assert "single-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 1 of 2 tasks: walker-walk" in text
+    assert "multi-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 0 of 1 domains (target" in text
+    assert "skill prompting" not in text  # no prompt results, no prompt target line

@@ -77,3 +77,24 @@ def test_video_is_written_at_the_env_fps(zoo, tmp_path):
     assert len(frames) == info["frames"] and np.asarray(frames[0]).shape[:2] == (48, 128)
     with pytest.raises(ValueError, match=".gif or .mp4"):
         record(policy, "cheetah", "run", "goal", tmp_path / "v.avi")
+
+
+def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_path):
+    argv = ["benchmark", "--domain", "cheetah", "--kind", "goal", "--seeds", "0", "--limit", "2", "--num-envs", "2",
+            "--out", str(tmp_path), "--no-plots", "--update-cards"]
+    assert cli(argv) == 0
+    card = (zoo / "checkpoints" / "goal-mlp-cheetah" / "README.md").read_text()
+    assert "## Training" in card and "20 steps, batch 8" in card  # the rest of the card is kept
+    assert f"Printed by `maskdp-zoo {' '.join(argv)}`" in card
+    assert "| cheetah-run | Goal-MLP | " in card and "MaskDP" not in card.split("## Results")[1]
+    assert card.count("## Results") == 1 and "Not measured yet" not in card
+    maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
+    assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card
+
+
+def test_replace_section_keeps_the_sections_after_results():
+    from maskdp_zoo.zoo.cards import replace_section
+    card = "# m\n\n## Training\n\nx\n\n## Results\n\nold\n\n## License\n\nMIT\n"
+    new = replace_section(card, "## Results\n\nnew\n")
+    assert new == "# m\n\n## Training\n\nx\n\n## Results\n\nnew\n\n## License\n\nMIT\n"
+    assert replace_section("# m\n", "## Results\n\nnew\n") == "# m\n\n## Results\n\nnew\n"

@@ -7,6 +7,7 @@ expert's return. Every method gets the same budget. Examples:
   maskdp-zoo benchmark                          # everything, 3 suite seeds
   maskdp-zoo benchmark --small                  # a few minutes: seed 0, 20 entries per suite
   maskdp-zoo benchmark --domain walker --kind goal
+  maskdp-zoo benchmark --small --update-cards   # also write each model's results into its card
 """
 from __future__ import annotations
 
@@ -22,6 +23,8 @@ def add_arguments(p):
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--out", default="results")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--update-cards", action="store_true",
+                   help="write each evaluated model's results, with this command, into its model card")
 
 
 def run(args) -> int:
@@ -45,6 +48,11 @@ def run(args) -> int:
     charts = [] if args.no_plots else __import__("maskdp_zoo.evaluation.plots", fromlist=["all_charts"]).all_charts(
         bench["results"], out)
     print(md.read_text())
+    if args.update_cards:
+        from maskdp_zoo.zoo.cards import update_cards
+
+        for card in update_cards(bench["results"], "maskdp-zoo " + " ".join(args._argv)):
+            print(f"updated {card}")
     if bench["missing"]:
         print(f"skipped (not in the zoo): {', '.join(bench['missing'])}")
     print(f"wrote {js}, {md}" + "".join(f", {c}" for c in charts))

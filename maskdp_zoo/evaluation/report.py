@@ -5,6 +5,8 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
+
 from maskdp_zoo.fileio import atomic_write_text
 
 
@@ -15,25 +17,109 @@ def fmt(summary: dict, key: str, index: int | None = None, digits: int = 2) -> s
     return f"{m:.{digits}f} ± {s:.{digits}f}"
 
 
-def markdown(results: list[dict]) -> str:
-    """One table per kind; rows are (task, method)."""
+def _methods(rows: list[dict]) -> list[str]:
+    return list(dict.fromkeys(r["method"] for r in rows))
+
+
+def _wide(rows: list[dict], key: str, lower_is_better: bool, group=lambda r: (r["task"],)) -> list[str]:
+    """Rows grouped by `group` (task, or task and horizon), one column per method; the best
+    learned method of each row (random excluded) in bold."""
+    methods = _methods(rows)
+    cells: dict[tuple, dict[str, dict]] = {}
+    for r in rows:
+        if key in r["summary"]:
+            cells.setdefault(group(r), {})[r["method"]] = r["summary"]
+    out = []
+    for g, by_method in cells.items():
+        means = {m: v[key]["mean"] for m, v in by_method.items() if m != "random"}
+        best = (min if lower_is_better else max)(means, key=means.get) if means else None
+        row = []
+        for m in methods:
+            if m not in by_method:
+                row.append("–")
+                continue
+            text = fmt(by_method[m], key)
+            row.append(f"**{text}**" if m == best and len(means) > 1 else text)
+        out.append("| " + " | ".join(map(str, g)) + " | " + " | ".join(row) + " |")
+    return out
+
+
+def comparison(results: list[dict]) -> str:
+    """The paper's layout: one row per task (and horizon), one column per method."""
     lines = []
+    for kind, key, lower, title, group, head in (
+            ("goal", "distance", True, "Single-goal reaching: min L2 distance to the goal (lower is better)",
+             lambda r: (r["task"],), ["task"]),
+            ("multigoal", "distance", True, "Multi-goal reaching: mean over the 5 goals of the min L2 distance "
+             "(lower is better)", lambda r: (r["task"],), ["task"]),
+            ("prompt", "ratio", False, "Skill prompting: return as a fraction of the expert's over the same steps "
+             "(higher is better)", lambda r: (r["task"], r["horizon"]), ["task", "steps"])):
+        rows = [r for r in results if r["kind"] == kind]
+        if not rows:
+            continue
+        methods = _methods(rows)
+        lines += [f"#### {title}", "", "| " + " | ".join(head + methods) + " |",
+                  "|" + "---|" * (len(head) + len(methods))]
+        lines += _wide(rows, key, lower, group) + [""]
+    if lines:
+        seeds = sorted({tuple(r["seeds"]) for r in results})[0]
+        limit = results[0].get("limit")
+        lines += [f"Mean ± std over suite seeds {', '.join(map(str, seeds))}" + (f"; first {limit} entries per suite"
+                  if limit else "") + "; the best learned method of each row is in bold.", ""]
+    return "\n".join(lines)
+
+
+def targets(results: list[dict]) -> str:
+    """The zoo's targets (issue #5), checked on these results; an empty string when the
+    results lack the methods a target compares."""
+    lines = []
+    by = {(r["kind"], r["task"], r["method"], r.get("horizon")): r["summary"] for r in results}
+    tasks = lambda kind: list(dict.fromkeys(r["task"] for r in results if r["kind"] == kind))  # noqa: E731
+    for kind, need, unit in (("multigoal", "every domain", "domains"), ("goal", "at least 5 of 7 tasks", "tasks")):
+        groups: dict[str, list] = {}  # task (single goal) or domain (multi goal: mean over its tasks)
+        for t in tasks(kind):
+            m = by.get((kind, t, "MaskDP (closed)", None))
+            base = [by.get((kind, t, b, None)) for b in ("Goal-MLP", "Goal-GPT")]
+            if m is None or None in base:
+                continue
+            key = t.split("-")[0] if kind == "multigoal" else t
+            groups.setdefault(key, []).append([m["distance"]["mean"]] + [b["distance"]["mean"] for b in base])
+        won = [(g, float(np.mean([v[0] for v in vals])) < min(float(np.mean([v[i] for v in vals])) for i in (1, 2)))
+               for g, vals in groups.items()]
+        if won:
+            wins = [g for g, w in won if w]
+            lines.append(f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
+                         f"Goal-MLP and Goal-GPT in {len(wins)} of {len(won)} {unit}"
+                         f"{': ' + ', '.join(wins) if wins else ''} (target: {need}).")
+    prompt = [(t, by[("prompt", t, "MaskDP (closed)", 60)]["ratio"]["mean"]) for t in tasks("prompt")
+              if ("prompt", t, "MaskDP (closed)", 60) in by and "ratio" in by[("prompt", t, "MaskDP (closed)", 60)]]
+    if prompt:
+        ok = [t for t, v in prompt if v >= 0.9]
+        lines.append(f"- skill prompting: MaskDP (closed) reaches 90% of the expert's 60-step return on {len(ok)} of "
+                     f"{len(prompt)} tasks (target: all).")
+    return "\n".join(["#### Targets", ""] + lines + [""]) if lines else ""
+
+
+def markdown(results: list[dict]) -> str:
+    """The comparison tables, the target check, then one detailed table per kind (rows are
+    (task, method); multi-goal per goal index)."""
+    lines = [comparison(results), targets(results), "### Details", ""]
     for kind in ("goal", "multigoal", "prompt"):
         rows = [r for r in results if r["kind"] == kind]
         if not rows:
             continue
         seeds = sorted({tuple(r["seeds"]) for r in rows})
         if kind == "goal":
-            lines += ["### Single-goal reaching: min L2 distance to the goal (lower is better)", "",
+            lines += ["#### Single-goal reaching: min L2 distance to the goal (lower is better)", "",
                       "| task | method | distance |", "|---|---|---|"]
             lines += [f"| {r['task']} | {r['method']} | {fmt(r['summary'], 'distance')} |" for r in rows]
         elif kind == "multigoal":
-            lines += ["### Multi-goal reaching: min L2 distance per goal (lower is better)", "",
+            lines += ["#### Multi-goal reaching: min L2 distance per goal (lower is better)", "",
                       "| task | method | goal 1 | goal 2 | goal 3 | goal 4 | goal 5 | mean |", "|---|---|---|---|---|---|---|---|"]
             lines += [f"| {r['task']} | {r['method']} | " + " | ".join(fmt(r["summary"], "per_goal", i) for i in range(5))
                       + f" | {fmt(r['summary'], 'distance')} |" for r in rows]
         else:
-            lines += ["### Skill prompting: return over the horizon, as a fraction of the expert's (higher is better)", "",
+            lines += ["#### Skill prompting: return over the horizon, as a fraction of the expert's (higher is better)", "",
                       "| task | method | horizon | return | expert | ratio |", "|---|---|---|---|---|---|"]
             for r in rows:
                 ratio = fmt(r["summary"], "ratio") if "ratio" in r["summary"] else "n/a"

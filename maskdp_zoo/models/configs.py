@@ -1,7 +1,8 @@
 """Model configs: dataclasses whose fields set sizes, context and acting behaviour.
 
 `preset(model_type, name)` gives the two named scales:
-- ``"zoo"``: sized for 2 CPU cores (about an hour of training per model);
+- ``"zoo"``: sized for 2 CPU cores: width 64, 3 attention layers, 150-210k parameters per
+  model; 20k steps at batch 64 take 35-70 min on one core (GPT slowest, Goal-MLP minutes);
 - ``"paper"``: the NeurIPS 2022 sizes (width 256, context 64, 3+2 / 5 layers, 4 heads),
   with `TrainConfig` batch 384 and 400k steps, for people with GPUs.
 """
@@ -85,10 +86,10 @@ CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTCon
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
 
 _PRESETS = {
-    "zoo": {"maskdp": dict(width=128, context=32, encoder_depth=2, decoder_depth=1),
-            "goal-mlp": dict(width=512, depth=4, context=32),
-            "goal-gpt": dict(width=128, context=32, depth=3),
-            "gpt": dict(width=128, context=32, depth=3)},
+    "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4),
+            "goal-mlp": dict(width=256, depth=4, context=32),
+            "goal-gpt": dict(width=64, context=32, depth=3, heads=4),
+            "gpt": dict(width=64, context=32, depth=3, heads=4)},
     "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4),
               "goal-mlp": dict(width=1024, depth=5, context=64),
               "goal-gpt": dict(width=256, context=64, depth=5, heads=4),

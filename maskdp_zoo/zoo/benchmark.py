@@ -46,6 +46,7 @@ def run_benchmark(domains=tuple(TASKS), kinds=("goal", "multigoal", "prompt"), s
                         r = evaluate(policy, f"{domain}-{task}", kind, seeds=seeds, num_envs=num_envs, limit=limit,
                                      horizon=h or 60, progress=progress)
                         r["method"] = method_label(model_type, mode)
+                        r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
                         results.append(r)
                         log(f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: "
                             + ", ".join(f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}"

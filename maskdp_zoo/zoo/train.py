@@ -82,4 +82,4 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
         f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
         "## Results", "",
-        "See the README's results table, produced by `maskdp-zoo benchmark` (the command and seeds stand beside it).", ""])
+        "Not measured yet: `maskdp-zoo benchmark --update-cards` writes them here, with its command and seeds.", ""])
