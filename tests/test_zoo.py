@@ -98,3 +98,23 @@ def test_replace_section_keeps_the_sections_after_results():
     new = replace_section(card, "## Results\n\nnew\n")
     assert new == "# m\n\n## Training\n\nx\n\n## Results\n\nnew\n\n## License\n\nMIT\n"
     assert replace_section("# m\n", "## Results\n\nnew\n") == "# m\n\n## Results\n\nnew\n"
+
+
+def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
+    import shutil
+
+    from maskdp_zoo.zoo.train import already_exported
+    out = tmp_path / "gpt-cheetah"
+    shutil.copytree(zoo / "checkpoints" / "gpt-cheetah", out)
+    card = out / "README.md"
+    card.write_text(card.read_text() + "\nmeasured since\n")
+    weights = (out / "model.safetensors").read_bytes()
+    again = train_zoo_model("gpt", "cheetah", steps=20, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
+                            run_root=zoo / "runs", export_root=out, progress=False)
+    assert again == out and card.read_text().endswith("measured since\n") and (out / "model.safetensors").read_bytes() == weights
+    config = json.loads((out / "config.json").read_text())
+    recipe = dict(steps=20, batch_size=8, lr=1e-3, seed=0, scale="tiny")
+    assert already_exported(out, config, **recipe)
+    assert not already_exported(out, config, **{**recipe, "steps": 40})  # a longer budget trains on
+    assert not already_exported(out, {**config, "width": 64}, **recipe)  # another config retrains
+    assert not already_exported(tmp_path / "nothing-here", config, **recipe)

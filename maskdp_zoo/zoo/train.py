@@ -50,12 +50,15 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     name = zoo_name(model_type, domain)
     dataset = domain_dataset(domain, data_root, episodes)
     cfg = preset(model_type, scale, obs_dim=spec.obs_dim, action_dim=spec.action_dim, domain=domain, **config_fields)
+    out = Path(export_root) if export_root else bundled_dir() / name
+    if already_exported(out, cfg.to_dict(), steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale):
+        print(f"{name}: {out} already holds this config trained with this recipe; kept as it is (with its card)")
+        return out
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
     result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
                         run_dir=Path(run_root) / name, progress=progress)
     wall = time.time() - t0
-    out = Path(export_root) if export_root else bundled_dir() / name
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
     policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall)
@@ -66,6 +69,18 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
         "threads": torch.get_num_threads(), "episodes": len(dataset), "env_steps": dataset.num_steps,
         "tasks": dataset.task_names}, indent=2) + "\n")
     return out
+
+
+def already_exported(out: Path, config: dict, **recipe) -> bool:
+    """True when `out` holds a finished export of exactly this config and recipe, so that
+    rerunning a queue does not rewrite a card whose results were measured since."""
+    try:
+        training = json.loads((out / "training.json").read_text())
+        exported = json.loads((out / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    same_config = json.loads(json.dumps(config)) == exported
+    return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
 def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall) -> str:
