@@ -118,3 +118,9 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
     assert not already_exported(out, config, **{**recipe, "steps": 40})  # a longer budget trains on
     assert not already_exported(out, {**config, "width": 64}, **recipe)  # another config retrains
     assert not already_exported(tmp_path / "nothing-here", config, **recipe)
+
+
+def test_benchmark_skips_a_domain_without_zoo_models(zoo):
+    logs = []
+    bench = run_benchmark(("walker",), kinds=("goal",), seeds=(0,), limit=1, progress=False, log=logs.append)
+    assert bench["results"] == [] and "maskdp-walker" in bench["missing"] and logs == ["walker: no zoo model bundled; skipped"]

@@ -4,7 +4,8 @@ Methods per kind (every one gets the same env budget):
 - goal, multigoal: MaskDP closed loop, MaskDP open loop, Goal-MLP, Goal-GPT, random;
 - prompt (20 / 40 / 60 steps): MaskDP closed loop, MaskDP open loop, GPT, against the
   expert's reference return.
-Models missing from the zoo are skipped and listed in the result.
+Models missing from the zoo are skipped and listed in the result; a domain with no zoo model at
+all is skipped whole (random included), so the command covers whatever the zoo holds.
 """
 from __future__ import annotations
 
@@ -34,6 +35,10 @@ def run_benchmark(domains=tuple(TASKS), kinds=("goal", "multigoal", "prompt"), s
     available = set(bundled_names())
     results, missing = [], []
     for domain in domains:
+        if not any(f"{m}-{domain}" in available for m, _ in GOAL_METHODS + PROMPT_METHODS if m != "random"):
+            missing += [f"{m}-{domain}" for m in ("maskdp", "goal-mlp", "goal-gpt", "gpt")]
+            log(f"{domain}: no zoo model bundled; skipped")
+            continue
         for kind in kinds:
             methods = PROMPT_METHODS if kind == "prompt" else GOAL_METHODS
             for model_type, mode in methods:
