@@ -90,6 +90,14 @@ def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_
     assert card.count("## Results") == 1 and "Not measured yet" not in card
     maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
     assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card
+    # a second command measuring another kind adds its rows; the goal rows and their command stay
+    argv2 = argv[:argv.index("--kind") + 1] + ["prompt"] + argv[argv.index("--kind") + 2:]
+    assert cli(argv2) == 0
+    maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
+    assert f"Printed by `maskdp-zoo {' '.join(argv)}`" in maskdp_card and f"Printed by `maskdp-zoo {' '.join(argv2)}`" in maskdp_card
+    assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card and "Skill prompting" in maskdp_card
+    rows = json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "results.json").read_text())
+    assert {r["kind"] for r in rows} == {"goal", "prompt"} and len(rows) == len({(r["kind"], r["task"], r["method"], r["horizon"]) for r in rows})
 
 
 def test_replace_section_keeps_the_sections_after_results():

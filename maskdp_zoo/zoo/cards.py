@@ -1,12 +1,15 @@
 """Write each zoo model's measured results into its model card.
 
-`maskdp-zoo benchmark --update-cards` calls `update_cards` with its results: every model that
-was evaluated gets its rows (and the command that produced them) in the "## Results" section
-of `checkpoints/<name>/README.md`, which is replaced whole; the rest of the card is kept.
-Cards are rewritten atomically.
+`maskdp-zoo benchmark --update-cards` calls `update_cards` with its results. Every model that
+was evaluated keeps its rows in `checkpoints/<name>/results.json`, each with the command that
+printed it; a new run replaces the rows it measured again (same kind, task, method, horizon)
+and keeps the others, so results measured by separate commands add up. The card's
+"## Results" section is then rendered from that file, one table group per command; the rest of
+the card is kept. Files are rewritten atomically.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from maskdp_zoo.evaluation.report import markdown
@@ -16,9 +19,17 @@ from maskdp_zoo.hub import bundled_dir
 HEADING = "## Results"
 
 
-def results_section(rows: list[dict], command: str) -> str:
-    text = markdown(rows).replace("#### ", "### ")
-    return "\n".join([HEADING, "", f"Printed by `{command}`:", "", text.strip(), ""])
+def row_key(r: dict) -> tuple:
+    return (r["kind"], r["task"], r["method"], r.get("horizon"))
+
+
+def results_section(rows: list[dict]) -> str:
+    """Markdown for rows that each carry their "command": one group of tables per command."""
+    lines = [HEADING, ""]
+    for command in dict.fromkeys(r["command"] for r in rows):
+        lines += [f"Printed by `{command}`:", "",
+                  markdown([r for r in rows if r["command"] == command]).replace("#### ", "### ").strip(), ""]
+    return "\n".join(lines)
 
 
 def replace_section(card: str, section: str) -> str:
@@ -33,14 +44,22 @@ def replace_section(card: str, section: str) -> str:
 
 
 def update_cards(results: list[dict], command: str, root: str | Path | None = None) -> list[Path]:
-    """Rewrite the results section of every evaluated model's card; returns the cards written."""
+    """Merge these results into every evaluated model's results.json and re-render its card's
+    results section; returns the cards written."""
     root = Path(root) if root else bundled_dir()
     written = []
     for name in dict.fromkeys(r["model"] for r in results if r.get("model")):
-        card = root / name / "README.md"
-        if not card.parent.is_dir():
-            raise FileNotFoundError(f"no checkpoint folder {card.parent} for model {name!r}")
+        folder = root / name
+        if not folder.is_dir():
+            raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
+        store = folder / "results.json"
+        rows = json.loads(store.read_text()) if store.exists() else []
+        new = [{**r, "command": command} for r in results if r.get("model") == name]
+        fresh = {row_key(r) for r in new}
+        rows = [r for r in rows if row_key(r) not in fresh] + new
+        atomic_write_text(store, json.dumps(rows, indent=2) + "\n")
+        card = folder / "README.md"
         old = card.read_text() if card.exists() else f"# {name}\n"
-        atomic_write_text(card, replace_section(old, results_section([r for r in results if r.get("model") == name], command)))
+        atomic_write_text(card, replace_section(old, results_section(rows)))
         written.append(card)
     return written
