@@ -45,8 +45,7 @@ def run(args) -> int:
     js, md = write(bench["results"], out, stem="benchmark")
     atomic_write_text(out / "benchmark_meta.json", json.dumps({k: v for k, v in bench.items() if k != "results"},
                                                               indent=2) + "\n")
-    charts = [] if args.no_plots else __import__("maskdp_zoo.evaluation.plots", fromlist=["all_charts"]).all_charts(
-        bench["results"], out)
+    charts = [] if args.no_plots else _charts(bench["results"], out)
     print(md.read_text())
     if args.update_cards:
         from maskdp_zoo.zoo.cards import update_cards
@@ -57,3 +56,14 @@ def run(args) -> int:
         print(f"skipped (not in the zoo): {', '.join(bench['missing'])}")
     print(f"wrote {js}, {md}" + "".join(f", {c}" for c in charts))
     return 0
+
+
+def _charts(results, out):
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        print("matplotlib is not installed, so no PNG charts were drawn; `pip install -e \".[bench]\"` adds it")
+        return []
+    from maskdp_zoo.evaluation.plots import all_charts
+
+    return all_charts(results, out)
