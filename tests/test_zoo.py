@@ -132,3 +132,12 @@ def test_benchmark_skips_a_domain_without_zoo_models(zoo):
     logs = []
     bench = run_benchmark(("walker",), kinds=("goal",), seeds=(0,), limit=1, progress=False, log=logs.append)
     assert bench["results"] == [] and "maskdp-walker" in bench["missing"] and logs == ["walker: no zoo model bundled; skipped"]
+
+
+def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tmp_path):
+    argv = ["train-zoo", "--domain", "cheetah", "--model", "goal-mlp", "--scale", "tiny", "--steps", "20",
+            "--batch-size", "8", "--lr", "2e-3", "--episodes", "1", "--run-root", str(tmp_path), "--device", "cpu"]
+    assert cli(argv) == 0
+    training = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "training.json").read_text())
+    assert training["device"] == "cpu" and training["lr"] == 2e-3
+    assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"

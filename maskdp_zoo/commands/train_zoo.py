@@ -26,6 +26,7 @@ def add_arguments(p):
     p.add_argument("--data-root", default=None)
     p.add_argument("--run-root", default="runs/zoo")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
 
 
 def run(args) -> int:
@@ -35,9 +36,10 @@ def run(args) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
+    device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     for model_type in args.model:
         out = train_zoo_model(model_type, args.domain, args.steps, args.batch_size, args.lr, seed=args.seed,
                               scale=args.scale, data_root=args.data_root, episodes=args.episodes,
-                              run_root=args.run_root)
+                              run_root=args.run_root, device=device)
         print(f"exported {out}")
     return 0

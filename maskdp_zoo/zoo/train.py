@@ -17,6 +17,7 @@ import torch
 from envs.tasks import TASKS, task_spec
 from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
+from maskdp_zoo.fileio import atomic_write_text
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import preset
 from maskdp_zoo.policies import POLICY_CLASSES
@@ -43,7 +44,7 @@ def domain_dataset(domain: str, root=None, episodes: int | None = None, build: b
 
 def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, lr: float, seed: int = 0,
                     scale: str = "zoo", data_root=None, episodes: int | None = None, run_root="runs/zoo",
-                    export_root=None, progress: bool = True, **config_fields) -> Path:
+                    export_root=None, progress: bool = True, device=None, **config_fields) -> Path:
     if model_type not in MODEL_TYPES:
         raise ValueError(f"unknown model type {model_type!r}; expected one of {MODEL_TYPES}")
     spec = task_spec(domain, TASKS[domain][0])
@@ -57,16 +58,17 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
     result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
-                        run_dir=Path(run_root) / name, progress=progress)
+                        run_dir=Path(run_root) / name, progress=progress, device=device)
     wall = time.time() - t0
+    policy.to("cpu")  # exported weights live on the CPU, wherever they were trained
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
     policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall)
     policy.save_pretrained(out)
-    (out / "training.json").write_text(json.dumps({
+    atomic_write_text(out / "training.json", json.dumps({
         "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
         "wall_time_s_this_call": round(wall, 1), "final_log": final, "machine": platform.machine(),
-        "threads": torch.get_num_threads(), "episodes": len(dataset), "env_steps": dataset.num_steps,
+        "threads": torch.get_num_threads(), "device": str(device or "cpu"), "episodes": len(dataset), "env_steps": dataset.num_steps,
         "tasks": dataset.task_names}, indent=2) + "\n")
     return out
 
