@@ -63,7 +63,8 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     policy.to("cpu")  # exported weights live on the CPU, wherever they were trained
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
-    policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall)
+    policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall,
+                                   device)
     policy.save_pretrained(out)
     atomic_write_text(out / "training.json", json.dumps({
         "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
@@ -85,7 +86,7 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
     return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
-def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall) -> str:
+def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None) -> str:
     cfg = policy.config
     return "\n".join([
         f"# {name}", "",
@@ -95,7 +96,8 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
         f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
         f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; final loss {final.get('loss', float('nan')):.4f}",
-        f"- wall time of the last training call: {wall / 60:.1f} min on {torch.get_num_threads()} CPU thread(s)",
+        f"- wall time of the last training call: {wall / 60:.1f} min on "
+        + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
         f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
         f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
         "## Results", "",
