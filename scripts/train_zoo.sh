@@ -14,6 +14,8 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
 STEPS=${STEPS:-20000}
 BATCH=${BATCH:-64}
 LR=${LR:-1e-3}
+SNAPSHOT_AT=${SNAPSHOT_AT:-}  # e.g. 5000,10000: also keep the policy at these steps (learning curves)
+QUEUES=${QUEUES:-2}  # 1: one queue (leaves the other core to expert training)
 NICE=${NICE:-0}  # 0: the zoo takes precedence over expert training (nice 10) on shared cores
 
 queue() {
@@ -21,7 +23,7 @@ queue() {
     read -r domain model <<< "$spec"
     echo "[$(date '+%F %T')] $model-$domain: $STEPS steps, batch $BATCH, lr $LR"
     nice -n "$NICE" maskdp-zoo train-zoo --domain "$domain" --model "$model" --steps "$STEPS" --batch-size "$BATCH" \
-      --lr "$LR" --threads 1 >> "runs/zoo/$model-$domain.log" 2>&1
+      --lr "$LR" --threads 1 ${SNAPSHOT_AT:+--snapshot-at "$SNAPSHOT_AT"} >> "runs/zoo/$model-$domain.log" 2>&1
     echo "[$(date '+%F %T')] $model-$domain exited with $?"
   done
 }
@@ -32,6 +34,10 @@ queue() {
 DOMAINS=${DOMAINS:-walker cheetah}
 A=() B=()
 for d in $DOMAINS; do A+=("$d maskdp" "$d goal-gpt"); B+=("$d gpt" "$d goal-mlp"); done
-queue "${A[@]}" &
-queue "${B[@]}" &
-wait
+if [ "$QUEUES" = 1 ]; then
+  queue "${A[@]}" "${B[@]}"
+else
+  queue "${A[@]}" &
+  queue "${B[@]}" &
+  wait
+fi

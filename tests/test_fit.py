@@ -61,7 +61,8 @@ def log_rows(run_dir):
 
 def test_loss_decreases_and_saves_final(dataset, tmp_path):
     policy = make_policy()
-    out = fit(policy, dataset, steps=200, log_every=5, checkpoint_every=100, run_dir=tmp_path, **FAST)
+    out = fit(policy, dataset, steps=200, log_every=5, checkpoint_every=100, run_dir=tmp_path, snapshot_at=[50],
+              **FAST)
     losses = [row["loss"] for row in out["history"]]
     assert len(losses) == 40 and out["step"] == 200
     first, last = np.mean(losses[:10]), np.mean(losses[-10:])
@@ -74,6 +75,9 @@ def test_loss_decreases_and_saves_final(dataset, tmp_path):
     reloaded = MaskDP.from_pretrained(tmp_path / "final")
     for k, v in policy.state_dict().items():
         assert torch.equal(reloaded.state_dict()[k], v), k
+    assert [p.name for p in (tmp_path / "snapshots").iterdir()] == ["step-000000050"]
+    early = MaskDP.from_pretrained(tmp_path / "snapshots" / "step-000000050")
+    assert any(not torch.equal(early.state_dict()[k], v) for k, v in policy.state_dict().items())
 
 
 def test_same_seed_same_weights(dataset):

@@ -237,6 +237,26 @@ def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
     with pytest.raises(ValueError, match="long_queries"):
         tiny(MaskDP, long_queries="stretch")
+    actions, info = rollout(tiny(MaskDP, long_queries="window", goal_slack=3), env, 0)  # runs past the last goal
+    assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
+
+
+def test_goal_slack_and_query_window_shape_the_goal_query(suite_paths):
+    env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
+    obs, _ = env.reset(options={"index": 0})
+    budget = int(obs["time_left"][0])
+    q, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    assert last == budget and len(q["state_mask"]) == budget + 1 and q["state_mask"][[0, budget]].all()
+    slack = tiny(MaskDP, goal_slack=3)
+    q, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    assert last == budget - 3 and np.array_equal(q["states"][last], obs["desired_goal"])
+    ctx = tiny(MaskDP, query_window="context", context=32)
+    q, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    assert last == budget and len(q["state_mask"]) == 32 and q["state_mask"].sum() == 2  # the rest is masked
+    actions, info = rollout(ctx, env, 0)
+    assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
+    with pytest.raises(ValueError, match="query_window"):
+        tiny(MaskDP, query_window="full")
 
 
 def test_position_encodings():

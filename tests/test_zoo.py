@@ -125,6 +125,11 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
     assert already_exported(out, config, **recipe)
     assert not already_exported(out, config, **{**recipe, "steps": 40})  # a longer budget trains on
     assert not already_exported(out, {**config, "width": 64}, **recipe)  # another config retrains
+    mdp = json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "config.json").read_text())
+    shutil.copytree(zoo / "checkpoints" / "maskdp-cheetah", tmp_path / "maskdp-cheetah")
+    (tmp_path / "maskdp-cheetah" / "config.json").write_text(json.dumps({k: v for k, v in mdp.items() if k != "query_window"}))
+    assert already_exported(tmp_path / "maskdp-cheetah", {**mdp, "goal_slack": 7}, **recipe)  # acting fields and
+    # fields added since (at their defaults) need no retraining
     assert not already_exported(tmp_path / "nothing-here", config, **recipe)
 
 

@@ -26,6 +26,9 @@ def add_arguments(p):
     p.add_argument("--data-root", default=None)
     p.add_argument("--run-root", default="runs/zoo")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    p.add_argument("--snapshot-at", type=lambda v: [int(x) for x in v.split(",") if x], default=[],
+                   help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
+                        "(for learning curves), e.g. 5000,10000")
     p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
 
 
@@ -40,6 +43,6 @@ def run(args) -> int:
     for model_type in args.model:
         out = train_zoo_model(model_type, args.domain, args.steps, args.batch_size, args.lr, seed=args.seed,
                               scale=args.scale, data_root=args.data_root, episodes=args.episodes,
-                              run_root=args.run_root, device=device)
+                              run_root=args.run_root, device=device, snapshot_at=args.snapshot_at)
         print(f"exported {out}")
     return 0

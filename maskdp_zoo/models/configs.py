@@ -61,6 +61,8 @@ class MaskDPConfig(ModelConfig):
     action_free_rows: float = 0.0   # probability that a row also masks all its actions, as goal queries do
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
     long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
+    query_window: str = "plan"      # acting: a goal query spans the plan (paper) or, "context", the trained
+                                    # window with the steps past the last goal masked, as in pretraining
 
 
 @dataclass
@@ -82,15 +84,20 @@ class GPTConfig(ModelConfig):
     depth: int = 3
 
 
+# Fields that only shape acting: changing them needs no retraining.
+ACTING_FIELDS = ("mode", "goal_slack", "long_queries", "query_window")
+
 CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
 
 _PRESETS = {
-    "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4),
+    # goal_slack=3: the suites give every method the data's gap + 3 steps; MaskDP plans to the gap
+    # itself, as the official code does, and keeps the 3 steps as margin (same budget for all).
+    "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3),
             "goal-mlp": dict(width=256, depth=4, context=32),
             "goal-gpt": dict(width=64, context=32, depth=3, heads=4),
             "gpt": dict(width=64, context=32, depth=3, heads=4)},
-    "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4),
+    "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4, goal_slack=3),
               "goal-mlp": dict(width=1024, depth=5, context=64),
               "goal-gpt": dict(width=256, context=64, depth=5, heads=4),
               "gpt": dict(width=256, context=64, depth=5, heads=4)},
@@ -129,4 +136,4 @@ class TrainConfig:
 
 
 __all__ = ["ModelConfig", "MaskDPConfig", "GoalMLPConfig", "GoalGPTConfig", "GPTConfig", "TrainConfig",
-           "preset", "CONFIG_CLASSES", "MASK_RATIOS"]
+           "preset", "CONFIG_CLASSES", "MASK_RATIOS", "ACTING_FIELDS"]

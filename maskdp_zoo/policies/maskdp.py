@@ -34,6 +34,8 @@ class MaskDP(Policy):
         super().__init__(config)
         if self.config.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}; got {self.config.mode!r}")
+        if self.config.query_window not in ("plan", "context"):
+            raise ValueError(f"query_window must be 'plan' or 'context'; got {self.config.query_window!r}")
         if self.config.long_queries not in ("interpolate", "window"):
             raise ValueError(f"long_queries must be 'interpolate' or 'window'; got {self.config.long_queries!r}")
         self.model = MaskDPModel(self.config)
@@ -132,10 +134,11 @@ class MaskDP(Policy):
             p = max(int(t) - slack, 1, last + 1)
             steps.append(p)
             last = p
-        if self.config.long_queries == "window":  # only the goals inside the trained context (at least one)
+        if self.config.long_queries == "window" and steps:  # only the goals inside the context (at least one)
             inside = [p for p in steps if p < self.config.context] or steps[:1]
             goals, steps, last = goals[:len(inside)], inside, inside[-1]
-        q = self._empty(last + 1)
+        L = max(last + 1, self.config.context) if self.config.query_window == "context" else last + 1
+        q = self._empty(L)
         q["states"][0], q["state_mask"][0] = state, True
         for g, p in zip(goals, steps):
             q["states"][p], q["state_mask"][p] = g, True
@@ -167,14 +170,15 @@ class MaskDP(Policy):
             elif kind == "multigoal":
                 left = tl > 0
                 q, last = self._goal_query(obs["observation"][i], obs["goals"][i][left], tl[left])
-                first = 0
+                first, end = 0, last
             else:
                 q, last = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl)
-                first = 0
+                first, end = 0, last
+            if kind == "prompt":
+                end = len(q["state_mask"])
             queries.append(q)
-            owners.append((i, first))
-        for (i, first), plan in zip(owners, self._inpaint_queries(queries)):
-            end = len(plan) - 1 if kind != "prompt" else len(plan)
+            owners.append((i, first, end))
+        for (i, first, end), plan in zip(owners, self._inpaint_queries(queries)):
             self._memory[i]["queue"] = list(plan[first:max(end, first + 1)])
         for i in range(N):
             mem = self._memory[i]

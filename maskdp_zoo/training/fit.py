@@ -21,7 +21,8 @@ _ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for 
 
 def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weight_decay=None, seed=None,
         run_dir=None, log_every=None, checkpoint_every=None, resume=True, progress=True,
-        config: TrainConfig | None = None, tensorboard=False, stop_after=None, device=None) -> dict:
+        config: TrainConfig | None = None, tensorboard=False, stop_after=None, device=None,
+        snapshot_at=()) -> dict:
     """Train `policy` on `dataset` with Adam; returns {"history", "final", "step", "run_dir"}.
 
     Arguments left as None come from `config` (a `TrainConfig`, default `TrainConfig()`):
@@ -38,7 +39,8 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     is cut back to that checkpoint and appended to. progress: a tqdm bar with the loss.
     stop_after: return after this global step as if killed (nothing saved past the last
     checkpoint); for tests. device: "cpu", "cuda", ... (default: where the policy is, or
-    cuda:LOCAL_RANK under torchrun with CUDA).
+    cuda:LOCAL_RANK under torchrun with CUDA). snapshot_at: steps at which the policy is also
+    saved, loadable, to ``snapshots/step-<step>/`` (a learning curve can then be evaluated).
 
     DDP: if torch.distributed is initialised, or torchrun set RANK/WORLD_SIZE (then the
     group is created here: NCCL on CUDA, gloo on CPU), the policy is wrapped in
@@ -51,6 +53,9 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     cfg = dataclasses.replace(config or TrainConfig(), **{k: v for k, v in given.items() if v is not None})
     if cfg.steps < 0 or cfg.batch_size < 1 or cfg.log_every < 1 or cfg.checkpoint_every < 1:
         raise ValueError(f"need steps >= 0 and batch_size, log_every, checkpoint_every >= 1; got {cfg}")
+    snapshots = {int(s) for s in snapshot_at}
+    if any(s < 1 for s in snapshots):
+        raise ValueError(f"snapshot_at steps must be >= 1; got {sorted(snapshots)}")
     rank, world, device, created = _distributed(policy, device)
     if cfg.batch_size % world:
         raise ValueError(f"batch_size {cfg.batch_size} must divide evenly over {world} processes")
@@ -114,6 +119,8 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
                 save_training_state(run_dir, step, policy, optimizer, rng, extra={
                     "history": history, "log_accum": accum, "train_args": train_args, "world_size": world,
                     "wall_time_s": wall + time.perf_counter() - start})
+            if writes and step in snapshots:
+                policy.save_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
             if stop_after is not None and step >= stop_after:
                 break
         if writes and step >= cfg.steps:

@@ -19,7 +19,7 @@ from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
 from maskdp_zoo.fileio import atomic_write_text
 from maskdp_zoo.hub import bundled_dir
-from maskdp_zoo.models.configs import preset
+from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, preset
 from maskdp_zoo.policies import POLICY_CLASSES
 
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
@@ -44,7 +44,7 @@ def domain_dataset(domain: str, root=None, episodes: int | None = None, build: b
 
 def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, lr: float, seed: int = 0,
                     scale: str = "zoo", data_root=None, episodes: int | None = None, run_root="runs/zoo",
-                    export_root=None, progress: bool = True, device=None, **config_fields) -> Path:
+                    export_root=None, progress: bool = True, device=None, snapshot_at=(), **config_fields) -> Path:
     if model_type not in MODEL_TYPES:
         raise ValueError(f"unknown model type {model_type!r}; expected one of {MODEL_TYPES}")
     spec = task_spec(domain, TASKS[domain][0])
@@ -58,7 +58,8 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
     result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
-                        run_dir=Path(run_root) / name, progress=progress, device=device)
+                        run_dir=Path(run_root) / name, progress=progress, device=device,
+                        snapshot_at=snapshot_at)
     wall = time.time() - t0
     policy.to("cpu")  # exported weights live on the CPU, wherever they were trained
     policy.save_dtype = torch.float16
@@ -75,14 +76,18 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
 
 
 def already_exported(out: Path, config: dict, **recipe) -> bool:
-    """True when `out` holds a finished export of exactly this config and recipe, so that
-    rerunning a queue does not rewrite a card whose results were measured since."""
+    """True when `out` holds a finished export of this config (acting fields aside, and
+    fields added since with their defaults) and recipe, so that rerunning a queue does not
+    rewrite a card whose results were measured since."""
     try:
         training = json.loads((out / "training.json").read_text())
         exported = json.loads((out / "config.json").read_text())
     except (OSError, ValueError):
         return False
-    same_config = json.loads(json.dumps(config)) == exported
+    config = json.loads(json.dumps(config))
+    defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
+    exported = {**json.loads(json.dumps(defaults)), **exported}
+    same_config = all(exported.get(k) == v for k, v in config.items() if k not in ACTING_FIELDS)
     return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
