@@ -133,6 +133,15 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
     assert not already_exported(tmp_path / "nothing-here", config, **recipe)
 
 
+def test_the_same_seed_trains_the_same_weights(zoo, tmp_path):
+    from safetensors.torch import load_file
+    outs = [train_zoo_model("goal-mlp", "cheetah", steps=5, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
+                            run_root=tmp_path / f"runs{i}", export_root=tmp_path / f"out{i}", progress=False)
+            for i in range(2)]  # the second starts from another global RNG state: the seed must decide
+    a, b = (load_file(o / "model.safetensors") for o in outs)
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_benchmark_skips_a_domain_without_zoo_models(zoo):
     logs = []
     bench = run_benchmark(("walker",), kinds=("goal",), seeds=(0,), limit=1, progress=False, log=logs.append)

@@ -10,6 +10,8 @@ model card to checkpoints/<model>-<domain>. Examples:
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 
 def add_arguments(p):
     from envs.tasks import TASKS
@@ -25,6 +27,8 @@ def add_arguments(p):
     p.add_argument("--episodes", type=int, default=None, help="near-expert episodes per task if they must be built")
     p.add_argument("--data-root", default=None)
     p.add_argument("--run-root", default="runs/zoo")
+    p.add_argument("--export-root", default=None,
+                   help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     p.add_argument("--snapshot-at", type=lambda v: [int(x) for x in v.split(",") if x], default=[],
                    help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
@@ -35,7 +39,7 @@ def add_arguments(p):
 def run(args) -> int:
     import torch
 
-    from maskdp_zoo.zoo.train import train_zoo_model
+    from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -43,6 +47,8 @@ def run(args) -> int:
     for model_type in args.model:
         out = train_zoo_model(model_type, args.domain, args.steps, args.batch_size, args.lr, seed=args.seed,
                               scale=args.scale, data_root=args.data_root, episodes=args.episodes,
-                              run_root=args.run_root, device=device, snapshot_at=args.snapshot_at)
+                              run_root=args.run_root, device=device, snapshot_at=args.snapshot_at,
+                              export_root=None if args.export_root is None else
+                              Path(args.export_root) / zoo_name(model_type, args.domain))
         print(f"exported {out}")
     return 0

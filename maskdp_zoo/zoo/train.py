@@ -55,6 +55,7 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     if already_exported(out, cfg.to_dict(), steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale):
         print(f"{name}: {out} already holds this config trained with this recipe; kept as it is (with its card)")
         return out
+    torch.manual_seed(seed)  # the initial weights too depend only on the seed (torch seeds itself randomly)
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
     result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
