@@ -25,3 +25,13 @@ def test_unknown_task_is_refused(capsys):
 def test_unknown_model_lists_what_is_available():
     with pytest.raises(ValueError, match="unknown model 'maskdp-nowhere'.*Available bundled models"):
         main(["eval", "--model", "maskdp-nowhere", "--task", "walker-walk", "--seeds", "0"])
+
+
+def test_eval_set_overrides_acting_fields(tmp_path, capsys):
+    assert main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "2",
+                 "--set", '{"goal_slack": 0, "mode": "open-loop"}', "--out", str(tmp_path)]) == 0
+    assert 'maskdp-walker {"goal_slack": 0, "mode": "open-loop"}' in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="--set needs a JSON object"):
+        main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]"])
+    with pytest.raises(ValueError, match="goal_slak"):
+        main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}'])

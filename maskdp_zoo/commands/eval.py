@@ -4,8 +4,11 @@ Examples:
   maskdp-zoo eval --model maskdp-walker --task walker-walk --kind goal multigoal
   maskdp-zoo eval --model td3-walker-walk --task walker-walk --kind prompt --horizon 20 40 60
   maskdp-zoo eval --model random --task cheetah-run --kind goal --seeds 0 --limit 50
+  maskdp-zoo eval --model maskdp-walker --task walker-run --set '{"goal_slack": 0}'   # acting fields
 """
 from __future__ import annotations
+
+import json
 
 from maskdp_zoo.commands.common import TASK_HELP, parse_task
 
@@ -15,6 +18,8 @@ def add_arguments(p):
     p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
     p.add_argument("--kind", nargs="+", default=["goal"], choices=["goal", "multigoal", "prompt"])
     p.add_argument("--mode", choices=["closed-loop", "open-loop"], default=None, help="MaskDP execution mode")
+    p.add_argument("--set", default=None, metavar="JSON",
+                   help='config fields to override at load time, e.g. \'{"goal_slack": 0}\' (acting fields)')
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
     p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
     p.add_argument("--horizon", type=int, nargs="+", default=[60], help="prompt horizons (default: 60)")
@@ -23,14 +28,26 @@ def add_arguments(p):
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
 
 
-def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0):
+def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, overrides: dict | None = None):
     import maskdp_zoo
     from envs.tasks import TASKS, task_spec
     from maskdp_zoo.evaluation import RandomPolicy
 
     if name == "random":
         return RandomPolicy(task_spec(domain, TASKS[domain][0]).action_dim, seed=seed)
-    return maskdp_zoo.from_pretrained(name, **({"mode": mode} if mode else {}))
+    return maskdp_zoo.from_pretrained(name, **(overrides or {}), **({"mode": mode} if mode else {}))
+
+
+def parse_overrides(text: str | None) -> dict:
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise SystemExit(f"--set needs a JSON object such as '{{\"goal_slack\": 0}}'; got {text!r} ({e})")
+    if not isinstance(value, dict):
+        raise SystemExit(f"--set needs a JSON object of config fields; got {text!r}")
+    return value
 
 
 def run(args) -> int:
@@ -42,8 +59,9 @@ def run(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     domain, task = args.task
-    policy = load_policy(args.model, domain, args.mode)
-    method = args.model + (f" ({args.mode})" if args.mode else "")
+    overrides = parse_overrides(args.set)
+    policy = load_policy(args.model, domain, args.mode, overrides=overrides)
+    method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
     results = []
     for kind in args.kind:
         for h in (args.horizon if kind == "prompt" else [None]):
