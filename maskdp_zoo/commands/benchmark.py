@@ -5,7 +5,7 @@ and random; skill prompting at 20 / 40 / 60 steps: MaskDP against GPT, as a frac
 expert's return. Every method gets the same budget. Examples:
 
   maskdp-zoo benchmark                          # everything, 3 suite seeds
-  maskdp-zoo benchmark --small                  # a few minutes: seed 0, 20 entries per suite
+  maskdp-zoo benchmark --small                  # minutes: seed 0, 10 entries per suite, prompts at 60
   maskdp-zoo benchmark --domain walker --kind goal
   maskdp-zoo benchmark --small --update-cards   # also write each model's results into its card
 """
@@ -19,7 +19,9 @@ def add_arguments(p):
     p.add_argument("--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"])
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
-    p.add_argument("--small", action="store_true", help="seed 0 and 20 entries per suite (overrides --seeds/--limit)")
+    p.add_argument("--horizon", type=int, nargs="+", default=[20, 40, 60], help="prompt horizons (default: 20 40 60)")
+    p.add_argument("--small", action="store_true",
+                   help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)")
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--out", default="results")
     p.add_argument("--no-plots", action="store_true")
@@ -35,8 +37,8 @@ def run(args) -> int:
     from maskdp_zoo.fileio import atomic_write_text
     from maskdp_zoo.zoo.benchmark import run_benchmark
 
-    seeds, limit = ([0], 20) if args.small else (args.seeds, args.limit)
-    bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs)
+    seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)
+    bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs, horizons=horizons)
     if not bench["results"]:
         print(f"no zoo models to benchmark (missing: {', '.join(bench['missing'])}); train them with "
               "`maskdp-zoo train-zoo --domain <domain>`")
