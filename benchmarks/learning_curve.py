@@ -5,7 +5,7 @@
 
 Reads the policies that `fit` kept along each run (`maskdp-zoo train-zoo ... --snapshot-at
 5000,10000,15000`, or `SNAPSHOT_AT=5000,10000,15000 bash scripts/train_zoo.sh`) from
-<run-root>/<model>-<domain>/snapshots/, plus the run's final policy, and evaluates each on the
+<run-root>/<model>-<domain>/snapshots/ (the last step's included), and evaluates each on the
 domain's bundled suites by the benchmark's protocol. MaskDP snapshots act with the zoo preset's
 acting fields (e.g. goal_slack), so every step is scored the way the bundled model is.
 
@@ -15,7 +15,6 @@ and, per step where all models have a policy, the ratio MaskDP / best baseline.
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import warnings
 from pathlib import Path
@@ -29,14 +28,9 @@ from maskdp_zoo.models.configs import ACTING_FIELDS, preset
 
 
 def checkpoints_along(run_dir: Path) -> dict[int, Path]:
-    """{step: policy dir} of a run's snapshots and its final policy (at the run's last step)."""
-    found = {int(m.group(1)): d for d in sorted((run_dir / "snapshots").glob("step-*"))
-             if (m := re.fullmatch(r"step-(\d+)", d.name))}
-    final = run_dir / "final"
-    if (final / "config.json").exists():
-        step = json.loads((run_dir / "checkpoint.json").read_text())["step"]
-        found[int(step)] = final
-    return dict(sorted(found.items()))
+    """{step: policy dir} of a run's snapshots (`fit` also keeps one at the run's last step)."""
+    return {int(m.group(1)): d for d in sorted((run_dir / "snapshots").glob("step-*"))
+            if (m := re.fullmatch(r"step-(\d+)", d.name))}
 
 
 def main():

@@ -75,7 +75,7 @@ def test_loss_decreases_and_saves_final(dataset, tmp_path):
     reloaded = MaskDP.from_pretrained(tmp_path / "final")
     for k, v in policy.state_dict().items():
         assert torch.equal(reloaded.state_dict()[k], v), k
-    assert [p.name for p in (tmp_path / "snapshots").iterdir()] == ["step-000000050"]
+    assert sorted(p.name for p in (tmp_path / "snapshots").iterdir()) == ["step-000000050", "step-000000200"]
     early = MaskDP.from_pretrained(tmp_path / "snapshots" / "step-000000050")
     assert any(not torch.equal(early.state_dict()[k], v) for k, v in policy.state_dict().items())
 

@@ -91,13 +91,17 @@ CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTCon
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
 
 _PRESETS = {
-    # goal_slack=3: the suites give every method the data's gap + 3 steps; MaskDP plans to the gap
-    # itself, as the official code does, and keeps the 3 steps as margin (same budget for all).
-    "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3),
+    # Acting: goal_slack=3: the suites give every method the data's gap + 3 steps; MaskDP plans to
+    # the gap itself, as the official code does, and keeps the 3 steps as margin (same budget for
+    # all). query_window="context": a goal query fills the trained window, as every pretraining
+    # window does, instead of a shorter sequence the model never saw (README: "Acting choices").
+    "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3,
+                           query_window="context"),
             "goal-mlp": dict(width=256, depth=4, context=32),
             "goal-gpt": dict(width=64, context=32, depth=3, heads=4),
             "gpt": dict(width=64, context=32, depth=3, heads=4)},
-    "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4, goal_slack=3),
+    "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4, goal_slack=3,
+                             query_window="context"),
               "goal-mlp": dict(width=1024, depth=5, context=64),
               "goal-gpt": dict(width=256, context=64, depth=5, heads=4),
               "gpt": dict(width=256, context=64, depth=5, heads=4)},

@@ -40,7 +40,8 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     stop_after: return after this global step as if killed (nothing saved past the last
     checkpoint); for tests. device: "cpu", "cuda", ... (default: where the policy is, or
     cuda:LOCAL_RANK under torchrun with CUDA). snapshot_at: steps at which the policy is also
-    saved, loadable, to ``snapshots/step-<step>/`` (a learning curve can then be evaluated).
+    saved, loadable, to ``snapshots/step-<step>/``, and then at the last step too (a learning
+    curve can then be evaluated).
 
     DDP: if torch.distributed is initialised, or torchrun set RANK/WORLD_SIZE (then the
     group is created here: NCCL on CUDA, gloo on CPU), the policy is wrapped in
@@ -119,7 +120,7 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
                 save_training_state(run_dir, step, policy, optimizer, rng, extra={
                     "history": history, "log_accum": accum, "train_args": train_args, "world_size": world,
                     "wall_time_s": wall + time.perf_counter() - start})
-            if writes and step in snapshots:
+            if writes and (step in snapshots or (snapshots and step == cfg.steps)):
                 policy.save_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
             if stop_after is not None and step >= stop_after:
                 break

@@ -101,7 +101,7 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
         f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
         f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
-        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; final loss {final.get('loss', float('nan')):.4f}",
+        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed} (initial weights and batches); final loss {final.get('loss', float('nan')):.4f}",
         f"- wall time of the last training call: {wall / 60:.1f} min on "
         + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
         f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
