@@ -2,6 +2,7 @@
 
     python benchmarks/action_imitation.py [--data feedback|expert] [--steps 1000 3000]
         [--maskdp-config '{}'] [--lr 1e-3] [--batch-size 32] [--seed 0]
+    python benchmarks/action_imitation.py --pretrained maskdp-walker   # score a bundled model
 
 Data:
 - ``feedback`` (default, no expert needed): walker-walk episodes of a fixed feedback policy
@@ -66,11 +67,32 @@ def expert_data():
     return TrajectoryDataset.from_directories(train_dirs), evals
 
 
-def maskdp_first_action(model: MaskDP, S, A, known_steps) -> np.ndarray:
+def maskdp_first_action(model: MaskDP, S, A, known_steps, pad_to: int | None = None) -> np.ndarray:
+    """The inpainted action at step 0 with `known_steps` of the window known. `pad_to` lays
+    the query over that many steps (the later ones masked), as `query_window="context"` does."""
+    if pad_to is not None and pad_to > S.shape[1]:
+        extra = pad_to - S.shape[1]
+        S = np.concatenate([S, np.zeros((len(S), extra, S.shape[2]), S.dtype)], 1)
+        A = np.concatenate([A, np.zeros((len(A), extra, A.shape[2]), A.dtype)], 1)
     known = np.zeros(S.shape[:2], bool)
     known[:, known_steps] = True
     _, actions = model.inpaint(S, np.zeros_like(A), known, np.zeros_like(known))
     return actions[:, 0]
+
+
+def pretrained_report(name: str) -> dict:
+    """A bundled MaskDP on the expert windows, with the query as long as the window (19 steps)
+    and padded to the model's context."""
+    model = MaskDP.from_pretrained(name)
+    _, evals = expert_data()
+    out = {}
+    for task, S, A, target in evals:
+        row = {}
+        for layout, pad in (("window", None), ("context", model.config.context)):
+            row[f"goal_{layout}"] = mse(maskdp_first_action(model, S, A, [0, GOAL_STEP], pad), target)
+            row[f"all_states_{layout}"] = mse(maskdp_first_action(model, S, A, list(range(WINDOW)), pad), target)
+        out[task] = row
+    return out
 
 
 def mse(a, b) -> float:
@@ -85,8 +107,14 @@ def main():
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--maskdp-config", default="{}", help="JSON of MaskDP config fields, e.g. '{\"width\": 128}'")
     p.add_argument("--seed", type=int, default=0, help="initialisation and training seed (the evaluation windows stay fixed)")
+    p.add_argument("--pretrained", default=None, metavar="NAME",
+                   help="instead of training, score a bundled walker MaskDP (e.g. maskdp-walker) on the expert "
+                        "windows, with 19-step queries and with queries padded to its context")
     args = p.parse_args()
     torch.set_num_threads(1)
+    if args.pretrained:
+        print(json.dumps({"pretrained": args.pretrained, "rows": pretrained_report(args.pretrained)}, indent=2))
+        return
     tmp = tempfile.mkdtemp()
     train, evals = feedback_data(tmp) if args.data == "feedback" else expert_data()
     maskdp_fields = {"width": 64, "context": 24 if args.data == "feedback" else 32, "heads": 4,
