@@ -35,3 +35,13 @@ def test_eval_set_overrides_acting_fields(tmp_path, capsys):
         main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]"])
     with pytest.raises(ValueError, match="goal_slak"):
         main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}'])
+
+
+def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["train-zoo", "--domain", "walker", "--snapshot-at", "5k,10k"])
+    assert "expected comma-separated step counts such as 5000,10000; got '5k,10k'" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="random policy has no config fields"):
+        main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slack": 0}'])
+    assert main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "1",
+                 "--mode", "closed-loop", "--set", '{"mode": "open-loop"}', "--out", str(tmp_path)]) == 0

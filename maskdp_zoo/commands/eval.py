@@ -33,9 +33,12 @@ def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, 
     from envs.tasks import TASKS, task_spec
     from maskdp_zoo.evaluation import RandomPolicy
 
+    fields = {**(overrides or {}), **({"mode": mode} if mode else {})}  # --mode wins over --set's mode
     if name == "random":
+        if fields:
+            raise ValueError(f"the random policy has no config fields to set; got {sorted(fields)}")
         return RandomPolicy(task_spec(domain, TASKS[domain][0]).action_dim, seed=seed)
-    return maskdp_zoo.from_pretrained(name, **(overrides or {}), **({"mode": mode} if mode else {}))
+    return maskdp_zoo.from_pretrained(name, **fields)
 
 
 def parse_overrides(text: str | None) -> dict:

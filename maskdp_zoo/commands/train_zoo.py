@@ -13,6 +13,19 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def step_list(text: str) -> list[int]:
+    """'5000,10000' -> [5000, 10000], for --snapshot-at."""
+    import argparse
+
+    try:
+        steps = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated step counts such as 5000,10000; got {text!r}")
+    if any(s < 1 for s in steps):
+        raise argparse.ArgumentTypeError(f"snapshot steps must be >= 1; got {text!r}")
+    return steps
+
+
 def add_arguments(p):
     from envs.tasks import TASKS
     from maskdp_zoo.zoo.train import MODEL_TYPES
@@ -30,7 +43,7 @@ def add_arguments(p):
     p.add_argument("--export-root", default=None,
                    help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)")
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
-    p.add_argument("--snapshot-at", type=lambda v: [int(x) for x in v.split(",") if x], default=[],
+    p.add_argument("--snapshot-at", type=step_list, default=[],
                    help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
                         "(for learning curves), e.g. 5000,10000")
     p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
