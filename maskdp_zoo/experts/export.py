@@ -12,6 +12,7 @@ import torch
 
 from envs.tasks import task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE, MODEL_TYPE, WEIGHTS_FILE, ExpertActor
+from maskdp_zoo.experts.targets import TARGETS
 from maskdp_zoo.experts.td3 import Actor
 from maskdp_zoo.fileio import atomic_write, atomic_write_text
 
@@ -108,11 +109,19 @@ def write_model_card(export_dir: str | Path) -> Path:
                   f"return over {c['eval_episodes']} deterministic 1000-step episodes, reset seeds "
                   f"{c['eval_seed']}..{c['eval_seed'] + c['eval_episodes'] - 1}), measured with:", "",
                   "```", c["eval_command"], "```", ""]
+        if c.get("eval_returns"):
+            lines += ["Per episode: " + ", ".join(f"{r:.1f}" for r in c["eval_returns"]) + ".", ""]
+        target = TARGETS.get((c["domain"], c["task"]))
+        if target is not None and c["eval_mean_return"] < target:
+            lines += [f"**Below its target of {target}.** This is the best actor (by periodic evaluation) that the "
+                      "project's compute gave; see the training curve below.", ""]
     else:
         lines += ["Provisional (training in progress): "
                   f"{c['eval_mean_return']:.1f} ± {c['eval_std_return']:.1f} over {c['eval_episodes']} "
                   "periodic-evaluation episodes. Re-measure with:", "",
                   "```", measure_command(export_dir, 10, FINAL_SEED), "```", ""]
+    if c.get("note"):
+        lines += ["## Note", "", c["note"], ""]
     lines += ["## Training", "",
               f"- train steps of this actor: {c['train_steps']} (env steps, action repeat 1)",
               f"- training wall time to that step: {c['wall_time_s']:.0f} s ({c['wall_time_s'] / 3600:.2f} h)"
