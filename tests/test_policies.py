@@ -71,7 +71,7 @@ def test_maskdp_modes_plan_and_queue(mode, suite_paths):
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
     if mode == "open-loop":  # the first plan is executed as planned
         obs, info0 = env.reset(options={"index": 0})
-        q = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])[0]
+        q = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)[0]
         plan = policy.inpaint(q["states"], q["actions"], q["state_mask"], q["action_mask"])[1]
         np.testing.assert_allclose(actions[: len(plan) - 1], plan[:-1], atol=1e-5)
 
@@ -225,19 +225,46 @@ def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
     env = gym.make("maskdp/walker-walk-multigoal-v0", suite=suite_paths[("walker", "walk", "multigoal")])
     obs, _ = env.reset(options={"index": 0})
     full = tiny(MaskDP)  # context 16
-    q, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    q, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 65 and q["state_mask"].sum() == 6  # start + 5 goals, interpolated positions
     window = tiny(MaskDP, long_queries="window")
-    q, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    q, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 17 and q["state_mask"].sum() == 2  # no goal fits in 16 steps: the first is kept alone
     wide = tiny(MaskDP, long_queries="window", context=32)
-    q, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"])
+    q, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 29 and q["state_mask"].sum() == 3  # goals at 17 and 29 fit, 41.. wait their turn
     actions, info = rollout(window, env, 0)
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
     with pytest.raises(ValueError, match="long_queries"):
         tiny(MaskDP, long_queries="stretch")
-    actions, info = rollout(tiny(MaskDP, long_queries="window", goal_slack=3), env, 0)  # runs past the last goal
+    actions, info = rollout(tiny(MaskDP, long_queries="window", multigoal_slack=5), env, 0)  # runs past the last goal
+    assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
+
+
+@pytest.mark.parametrize("cls", [MaskDP, GoalMLP, GoalGPT])
+def test_multigoal_slack_moves_on_once_a_goal_is_due(cls, suite_paths):
+    deadlines = np.array([17, 29, 41, 53, 65], np.float32)  # the protocol's offsets + 5
+    at = lambda t, slack: tiny(cls, multigoal_slack=slack).pursued_goal(np.maximum(deadlines - t, 0))  # noqa: E731
+    assert [at(t, 0) for t in (0, 12, 16, 17, 29, 64)] == [0, 0, 0, 1, 2, 4]  # slack 0: the env's desired_goal
+    assert [at(t, 5) for t in (0, 11, 12, 16, 17, 47, 48, 60, 64)] == [0, 0, 1, 1, 1, 3, 4, 4, 4]  # due at 12, 24, ..
+    # the goal a baseline conditions on / the goals MaskDP's query holds follow that index
+    env = gym.make("maskdp/walker-walk-multigoal-v0", suite=suite_paths[("walker", "walk", "multigoal")])
+    obs, _ = env.reset(options={"index": 0})
+    for _ in range(12):
+        obs, *_ = env.step(np.zeros(6, np.float32))
+    assert np.array_equal(obs["desired_goal"], obs["goals"][0])  # goal 1's deadline (17) is still ahead
+    policy = tiny(cls, multigoal_slack=5, long_queries="window", context=32) if cls is MaskDP else tiny(cls, multigoal_slack=5)
+    batch = {k: np.asarray(v, np.float32)[None] for k, v in obs.items()}
+    if cls is MaskDP:
+        k = policy.pursued_goal(obs["time_left"])
+        q, last = policy._goal_query(obs["observation"], obs["goals"][k:], obs["time_left"][k:], 5)
+        assert k == 1 and last == 24 and q["state_mask"].sum() == 3  # goals 2 and 3 (due at 24, 36) fit in 32
+        assert np.array_equal(q["states"][12], obs["goals"][1]) and np.array_equal(q["states"][24], obs["goals"][2])
+    else:
+        from maskdp_zoo.policies.baselines import current_goals
+
+        assert np.array_equal(current_goals(policy, batch, "multigoal")[0], obs["goals"][1])
+    actions, info = rollout(policy, env, 0)
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
 
 
@@ -245,13 +272,13 @@ def test_goal_slack_and_query_window_shape_the_goal_query(suite_paths):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
     obs, _ = env.reset(options={"index": 0})
     budget = int(obs["time_left"][0])
-    q, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    q, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
     assert last == budget and len(q["state_mask"]) == budget + 1 and q["state_mask"][[0, budget]].all()
     slack = tiny(MaskDP, goal_slack=3)
-    q, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    q, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], slack.config.goal_slack)
     assert last == budget - 3 and np.array_equal(q["states"][last], obs["desired_goal"])
     ctx = tiny(MaskDP, query_window="context", context=32)
-    q, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"])
+    q, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
     assert last == budget and len(q["state_mask"]) == 32 and q["state_mask"].sum() == 2  # the rest is masked
     actions, info = rollout(ctx, env, 0)
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])

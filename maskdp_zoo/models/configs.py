@@ -26,6 +26,8 @@ class ModelConfig:
     width: int = 128
     heads: int = 4
     goal_slack: int = 0      # acting: plan to reach a goal this many steps before its deadline
+    multigoal_slack: int = 0  # acting, multi-goal: each goal is due this many steps before its deadline;
+                              # once that step has passed, the policy moves on to the next goal
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -85,7 +87,7 @@ class GPTConfig(ModelConfig):
 
 
 # Fields that only shape acting: changing them needs no retraining.
-ACTING_FIELDS = ("mode", "goal_slack", "long_queries", "query_window")
+ACTING_FIELDS = ("mode", "goal_slack", "multigoal_slack", "long_queries", "query_window")
 
 CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
@@ -95,15 +97,19 @@ _PRESETS = {
     # the gap itself, as the official code does, and keeps the 3 steps as margin (same budget for
     # all). query_window="context": a goal query fills the trained window, as every pretraining
     # window does, instead of a shorter sequence the model never saw (README: "Acting choices").
+    # multigoal_slack=5, for every goal-conditioned model: the multi-goal suites set each deadline
+    # 5 steps after the goal's own step, so each goal is pursued until its own step and then the
+    # next one (same rule, same budget for all). long_queries="window": at context 32 a 5-goal
+    # plan (60 steps) does not fit, and the goals inside the window beat interpolated positions.
     "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3,
-                           query_window="context"),
-            "goal-mlp": dict(width=256, depth=4, context=32),
-            "goal-gpt": dict(width=64, context=32, depth=3, heads=4),
+                           query_window="context", multigoal_slack=5, long_queries="window"),
+            "goal-mlp": dict(width=256, depth=4, context=32, multigoal_slack=5),
+            "goal-gpt": dict(width=64, context=32, depth=3, heads=4, multigoal_slack=5),
             "gpt": dict(width=64, context=32, depth=3, heads=4)},
     "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4, goal_slack=3,
-                             query_window="context"),
-              "goal-mlp": dict(width=1024, depth=5, context=64),
-              "goal-gpt": dict(width=256, context=64, depth=5, heads=4),
+                             query_window="context", multigoal_slack=5),
+              "goal-mlp": dict(width=1024, depth=5, context=64, multigoal_slack=5),
+              "goal-gpt": dict(width=256, context=64, depth=5, heads=4, multigoal_slack=5),
               "gpt": dict(width=256, context=64, depth=5, heads=4)},
     "tiny": {"maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),
              "goal-mlp": dict(width=64, depth=2, context=16),

@@ -120,6 +120,18 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                              f"(keys {sorted(obs)}) is from a {kind} env")
         return kind
 
+    def pursued_goal(self, time_left: np.ndarray) -> int:
+        """Multi-goal: the index of the goal to pursue now, from one env's `time_left` [K].
+
+        Goal k is due `multigoal_slack` steps before its deadline. The policy pursues the first
+        goal that is not yet due, and once every goal is due, the first whose deadline has not
+        passed (the last one is chased to its deadline). With slack 0 this is the env's
+        `desired_goal`."""
+        tl = np.asarray(time_left)
+        ahead = np.flatnonzero(tl - self.config.multigoal_slack >= 1)
+        open_ = np.flatnonzero(tl >= 1)
+        return int(ahead[0] if ahead.size else open_[0] if open_.size else len(tl) - 1)
+
     def _memory_of(self, i: int, time_left: float | None) -> dict:
         """Per-env memory; a time budget that went up means a new episode began."""
         mem = self._memory.get(i)

@@ -15,6 +15,14 @@ from maskdp_zoo.models.gpt import GoalGPTModel, GPTModel
 from maskdp_zoo.policies.base import Policy, to_tensor
 
 
+def current_goals(policy, obs, kind) -> np.ndarray:
+    """[N, D] the goal each env's policy conditions on: the env's `desired_goal`, or in a
+    multi-goal env the goal `pursued_goal` picks (the same as desired_goal at slack 0)."""
+    if kind != "multigoal":
+        return obs["desired_goal"]
+    return np.stack([obs["goals"][i][policy.pursued_goal(tl)] for i, tl in enumerate(obs["time_left"])])
+
+
 class GoalMLP(Policy):
     """BC on [s_i ; s_j] -> a_i with i < j drawn inside a training window."""
 
@@ -40,7 +48,7 @@ class GoalMLP(Policy):
         return loss, {"loss": loss.item()}
 
     def _act_batch(self, obs, kind):
-        state, goal = to_tensor(obs["observation"]), to_tensor(obs["desired_goal"])
+        state, goal = to_tensor(obs["observation"]), to_tensor(current_goals(self, obs, kind))
         return self.model(self.normalize(state), self.normalize(goal)).numpy()
 
 
@@ -66,6 +74,7 @@ class GoalGPT(Policy):
 
     def _act_batch(self, obs, kind):
         T = self.config.context
+        goals = current_goals(self, obs, kind)
         histories = []
         for i in range(len(obs["observation"])):
             mem = self._memory_of(i, float(obs["time_left"][i].max()))
@@ -75,7 +84,7 @@ class GoalGPT(Policy):
         for n in {len(h) for h in histories}:  # batch envs with equally long histories
             idx = [i for i, h in enumerate(histories) if len(h) == n]
             states = self.normalize(to_tensor(np.stack([histories[i] for i in idx])))
-            goal = self.normalize(to_tensor(obs["desired_goal"][idx]))
+            goal = self.normalize(to_tensor(goals[idx]))
             out[idx] = self.model(states, goal)[:, -1].numpy()
         return out
 

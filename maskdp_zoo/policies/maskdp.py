@@ -126,9 +126,9 @@ class MaskDP(Policy):
         return {"states": np.zeros((L, D), np.float32), "actions": np.zeros((L, A), np.float32),
                 "state_mask": np.zeros(L, bool), "action_mask": np.zeros(L, bool)}
 
-    def _goal_query(self, state, goals, time_left):
-        """Current state at step 0, each goal at its step; returns (query, steps until the last goal)."""
-        slack = self.config.goal_slack
+    def _goal_query(self, state, goals, time_left, slack):
+        """Current state at step 0, each goal at its step (`slack` steps before its deadline, at
+        least one step after the previous); returns (query, steps until the last goal)."""
         steps, last = [], 0
         for t in time_left:
             p = max(int(t) - slack, 1, last + 1)
@@ -167,12 +167,12 @@ class MaskDP(Policy):
                     mem["hist_obs"] = list(obs["prompt_observations"][i])
                     mem["hist_act"] = list(obs["prompt_actions"][i])
                 q, first = self._prompt_query(obs["observation"][i], mem["hist_obs"], mem["hist_act"], tl[0])
-            elif kind == "multigoal":
-                left = tl > 0
-                q, last = self._goal_query(obs["observation"][i], obs["goals"][i][left], tl[left])
+            elif kind == "multigoal":  # the pursued goal and every later one
+                k = self.pursued_goal(tl)
+                q, last = self._goal_query(obs["observation"][i], obs["goals"][i][k:], tl[k:], self.config.multigoal_slack)
                 first, end = 0, last
             else:
-                q, last = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl)
+                q, last = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl, self.config.goal_slack)
                 first, end = 0, last
             if kind == "prompt":
                 end = len(q["state_mask"])
