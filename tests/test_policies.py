@@ -266,6 +266,8 @@ def test_multigoal_slack_moves_on_once_a_goal_is_due(cls, suite_paths):
         assert np.array_equal(current_goals(policy, batch, "multigoal")[0], obs["goals"][1])
     actions, info = rollout(policy, env, 0)
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
+    with pytest.raises(ValueError, match="multigoal_slack"):
+        tiny(cls, multigoal_slack=-1)
 
 
 def test_goal_slack_and_query_window_shape_the_goal_query(suite_paths):

@@ -44,6 +44,9 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}; got {type(config).__name__}")
         if config.obs_dim < 1 or config.action_dim < 1:
             raise ValueError(f"config needs obs_dim and action_dim (got {config.obs_dim}, {config.action_dim})")
+        for name in ("goal_slack", "multigoal_slack"):
+            if int(getattr(config, name)) < 0:
+                raise ValueError(f"{name} counts steps before a deadline and must be >= 0; got {getattr(config, name)}")
         self.config = config
         self.register_buffer("state_mean", torch.zeros(config.obs_dim))
         self.register_buffer("state_std", torch.ones(config.obs_dim))
