@@ -100,6 +100,25 @@ def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_
     assert {r["kind"] for r in rows} == {"goal", "prompt"} and len(rows) == len({(r["kind"], r["task"], r["method"], r["horizon"]) for r in rows})
 
 
+def test_a_retrained_models_card_drops_the_results_of_its_old_weights(zoo, tmp_path):
+    import shutil
+
+    from maskdp_zoo.zoo.cards import update_cards
+    folder = tmp_path / "goal-mlp-cheetah"
+    shutil.copytree(zoo / "checkpoints" / "goal-mlp-cheetah", folder)
+    row = {"model": "goal-mlp-cheetah", "kind": "goal", "task": "cheetah-run", "method": "Goal-MLP", "horizon": None,
+           "seeds": [0], "limit": 2, "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
+           "summary": {"distance": {"mean": 3.0, "std": 0.0}}}
+    update_cards([row], "first command", root=tmp_path)
+    train_zoo_model("goal-mlp", "cheetah", steps=25, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
+                    run_root=tmp_path / "runs", export_root=folder, progress=False)  # new weights, same folder
+    update_cards([{**row, "task": "cheetah-run_backward"}], "second command", root=tmp_path)
+    rows = json.loads((folder / "results.json").read_text())
+    assert [r["command"] for r in rows] == ["second command"]  # the old weights' row is gone
+    card = (folder / "README.md").read_text()
+    assert "first command" not in card and "second command" in card
+
+
 def test_replace_section_keeps_the_sections_after_results():
     from maskdp_zoo.zoo.cards import replace_section
     card = "# m\n\n## Training\n\nx\n\n## Results\n\nold\n\n## License\n\nMIT\n"
@@ -155,3 +174,14 @@ def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tm
     training = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "training.json").read_text())
     assert training["device"] == "cpu" and training["lr"] == 2e-3
     assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"
+
+
+def test_a_resumed_models_card_gives_the_wall_time_of_all_its_calls(zoo, tmp_path):
+    kw = dict(batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", progress=False)
+    first = train_zoo_model("goal-mlp", "cheetah", steps=10, export_root=tmp_path / "a", **kw)
+    second = train_zoo_model("goal-mlp", "cheetah", steps=20, export_root=tmp_path / "b", **kw)  # resumes at 10
+    t1, t2 = (json.loads((d / "training.json").read_text()) for d in (first, second))
+    assert t2["final_log"]["step"] == 20
+    w1, w2 = t1["final_log"]["wall_time_s"], t2["final_log"]["wall_time_s"]
+    assert w2 > w1 > 0 and t2["wall_time_s_total"] == round(w2, 1)  # the second call adds to the first's time
+    assert "in all, summed over resumed calls" in (second / "README.md").read_text()

@@ -13,7 +13,6 @@ is byte-identical, and any prefix of episodes is the same whatever the count.
 """
 from __future__ import annotations
 
-import hashlib
 import os
 from contextlib import contextmanager
 from pathlib import Path
@@ -27,6 +26,7 @@ from envs.tasks import check_task
 from maskdp_zoo.data.collect import collect
 from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
 from maskdp_zoo.experts.targets import expert_status
+from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
 
 KINDS = ("near-expert", "heldout", "mixed")
@@ -54,10 +54,6 @@ def expert_dir(domain: str, task: str) -> Path:
     if not (path / "config.json").exists():
         raise FileNotFoundError(f"no committed expert at {path}; train one with `maskdp-zoo train-expert --task {domain}-{task}`")
     return path
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @contextmanager
@@ -94,7 +90,7 @@ def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None
             weights = src / "model.safetensors"
             collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
             meta.update(action_noise=ACTION_NOISE,
-                        sources=[{"policy": str(weights.relative_to(src.parent)), "sha256": _sha256(weights),
+                        sources=[{"policy": str(weights.relative_to(src.parent)), "sha256": sha256(weights),
                                   "episodes": episodes}])
         else:
             snapshots = [s["file"] for s in ExpertActor.from_dir(src).config.get("snapshots", [])]
@@ -108,7 +104,7 @@ def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None
                 counts[name] += 1
             meta.update(action_noise={"snapshots": ACTION_NOISE, "random": 0.0},
                         sources=[{"policy": "random" if s == "random" else f"{src.name}/{s}",
-                                  "sha256": None if s == "random" else _sha256(src / s),
+                                  "sha256": None if s == "random" else sha256(src / s),
                                   "episodes": counts[s], "share": counts[s] / episodes} for s in sources])
     write_metadata(out, meta)
     return out

@@ -2,8 +2,10 @@
 
 `maskdp-zoo benchmark --update-cards` calls `update_cards` with its results. Every model that
 was evaluated keeps its rows in `checkpoints/<name>/results.json`, each with the command that
-printed it; a new run replaces the rows it measured again (same kind, task, method, horizon)
-and keeps the others, so results measured by separate commands add up. The card's
+printed it and the sha256 of the weights it measured; a new run replaces the rows it measured
+again (same kind, task, method, horizon) and keeps the others, so results measured by separate
+commands add up. Rows measured on other weights (the model was retrained since) are dropped,
+so a card never shows a retrained model with its predecessor's numbers. The card's
 "## Results" section is then rendered from that file, one table group per command; the rest of
 the card is kept. Files are rewritten atomically.
 """
@@ -13,7 +15,7 @@ import json
 from pathlib import Path
 
 from maskdp_zoo.evaluation.report import markdown
-from maskdp_zoo.fileio import atomic_write_text
+from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
 
 HEADING = "## Results"
@@ -53,10 +55,11 @@ def update_cards(results: list[dict], command: str, root: str | Path | None = No
         if not folder.is_dir():
             raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
         store = folder / "results.json"
+        weights = sha256(folder / "model.safetensors") if (folder / "model.safetensors").exists() else None
         rows = json.loads(store.read_text()) if store.exists() else []
-        new = [{**r, "command": command} for r in results if r.get("model") == name]
+        new = [{**r, "command": command, "weights_sha256": weights} for r in results if r.get("model") == name]
         fresh = {row_key(r) for r in new}
-        rows = [r for r in rows if row_key(r) not in fresh] + new
+        rows = [r for r in rows if row_key(r) not in fresh and r.get("weights_sha256") == weights] + new
         atomic_write_text(store, json.dumps(rows, indent=2) + "\n")
         card = folder / "README.md"
         old = card.read_text() if card.exists() else f"# {name}\n"

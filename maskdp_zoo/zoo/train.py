@@ -70,7 +70,8 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     policy.save_pretrained(out)
     atomic_write_text(out / "training.json", json.dumps({
         "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
-        "wall_time_s_this_call": round(wall, 1), "final_log": final, "machine": platform.machine(),
+        "wall_time_s_this_call": round(wall, 1),
+        "wall_time_s_total": round(final.get("wall_time_s", wall), 1), "final_log": final, "machine": platform.machine(),
         "threads": torch.get_num_threads(), "device": str(device or "cpu"), "episodes": len(dataset), "env_steps": dataset.num_steps,
         "tasks": dataset.task_names}, indent=2) + "\n")
     return out
@@ -102,7 +103,8 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
         f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
         f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed} (initial weights and batches); final loss {final.get('loss', float('nan')):.4f}",
-        f"- wall time of the last training call: {wall / 60:.1f} min on "
+        f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min in all, summed over resumed calls "
+        f"({wall / 60:.1f} min in the last one), on "
         + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
         f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
         f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
