@@ -101,17 +101,20 @@ def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_
 
 
 def test_a_retrained_models_card_drops_the_results_of_its_old_weights(zoo, tmp_path):
-    import shutil
-
     from maskdp_zoo.zoo.cards import update_cards
     folder = tmp_path / "goal-mlp-cheetah"
-    shutil.copytree(zoo / "checkpoints" / "goal-mlp-cheetah", folder)
+    kw = dict(batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", export_root=folder,
+              progress=False)
+    train_zoo_model("goal-mlp", "cheetah", steps=10, **kw)
     row = {"model": "goal-mlp-cheetah", "kind": "goal", "task": "cheetah-run", "method": "Goal-MLP", "horizon": None,
            "seeds": [0], "limit": 2, "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
            "summary": {"distance": {"mean": 3.0, "std": 0.0}}}
     update_cards([row], "first command", root=tmp_path)
-    train_zoo_model("goal-mlp", "cheetah", steps=25, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
-                    run_root=tmp_path / "runs", export_root=folder, progress=False)  # new weights, same folder
+    (folder / "training.json").unlink()  # forces a re-export of the same weights: their results stay
+    train_zoo_model("goal-mlp", "cheetah", steps=10, **kw)
+    assert "first command" in (folder / "README.md").read_text()
+    train_zoo_model("goal-mlp", "cheetah", steps=25, **kw)  # trained on: new weights in the same folder
+    assert "first command" not in (folder / "README.md").read_text()
     update_cards([{**row, "task": "cheetah-run_backward"}], "second command", root=tmp_path)
     rows = json.loads((folder / "results.json").read_text())
     assert [r["command"] for r in rows] == ["second command"]  # the old weights' row is gone
@@ -185,3 +188,13 @@ def test_a_resumed_models_card_gives_the_wall_time_of_all_its_calls(zoo, tmp_pat
     w1, w2 = t1["final_log"]["wall_time_s"], t2["final_log"]["wall_time_s"]
     assert w2 > w1 > 0 and t2["wall_time_s_total"] == round(w2, 1)  # the second call adds to the first's time
     assert "in all, summed over resumed calls" in (second / "README.md").read_text()
+
+
+def test_a_run_begun_before_seeding_says_its_initial_weights_were_not_seeded(zoo, tmp_path):
+    kw = dict(batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", progress=False)
+    out = train_zoo_model("goal-mlp", "cheetah", steps=10, export_root=tmp_path / "a", **kw)
+    assert "initial weights: drawn from seed 0" in (out / "README.md").read_text()
+    (tmp_path / "runs" / "goal-mlp-cheetah" / "init.json").unlink()  # as in a run from before commit 0341c83
+    out = train_zoo_model("goal-mlp", "cheetah", steps=20, export_root=tmp_path / "b", **kw)
+    assert "initial weights: not seeded" in (out / "README.md").read_text()
+    assert json.loads((out / "training.json").read_text())["initial_weights_seeded"] is False

@@ -54,15 +54,35 @@ def update_cards(results: list[dict], command: str, root: str | Path | None = No
         folder = root / name
         if not folder.is_dir():
             raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
-        store = folder / "results.json"
-        weights = sha256(folder / "model.safetensors") if (folder / "model.safetensors").exists() else None
-        rows = json.loads(store.read_text()) if store.exists() else []
+        weights = weights_sha256(folder)
         new = [{**r, "command": command, "weights_sha256": weights} for r in results if r.get("model") == name]
         fresh = {row_key(r) for r in new}
-        rows = [r for r in rows if row_key(r) not in fresh and r.get("weights_sha256") == weights] + new
-        atomic_write_text(store, json.dumps(rows, indent=2) + "\n")
-        card = folder / "README.md"
-        old = card.read_text() if card.exists() else f"# {name}\n"
-        atomic_write_text(card, replace_section(old, results_section(rows)))
-        written.append(card)
+        rows = [r for r in current_rows(folder) if row_key(r) not in fresh] + new
+        atomic_write_text(folder / "results.json", json.dumps(rows, indent=2) + "\n")
+        written.append(render_card(folder, rows))
     return written
+
+
+def weights_sha256(folder: Path) -> str | None:
+    weights = folder / "model.safetensors"
+    return sha256(weights) if weights.exists() else None
+
+
+def current_rows(folder: Path) -> list[dict]:
+    """The rows of `folder`'s results.json that were measured on its present weights."""
+    store = folder / "results.json"
+    rows = json.loads(store.read_text()) if store.exists() else []
+    weights = weights_sha256(folder)
+    return [r for r in rows if r.get("weights_sha256") == weights]
+
+
+def render_card(folder: Path, rows: list[dict] | None = None) -> Path:
+    """Re-render the card's results section from `rows` (default: the results of its present
+    weights); with none, the section says they are not measured yet and the card is left as
+    written (for a fresh export)."""
+    rows = current_rows(folder) if rows is None else rows
+    card = folder / "README.md"
+    if rows:
+        old = card.read_text() if card.exists() else f"# {folder.name}\n"
+        atomic_write_text(card, replace_section(old, results_section(rows)))
+    return card

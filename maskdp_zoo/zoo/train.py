@@ -21,6 +21,7 @@ from maskdp_zoo.fileio import atomic_write_text
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, preset
 from maskdp_zoo.policies import POLICY_CLASSES
+from maskdp_zoo.zoo.cards import render_card
 
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
 
@@ -55,26 +56,44 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     if already_exported(out, cfg.to_dict(), steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale):
         print(f"{name}: {out} already holds this config trained with this recipe; kept as it is (with its card)")
         return out
+    run_dir = Path(run_root) / name
+    seeded_init = initial_weights_seeded(run_dir, seed)
     torch.manual_seed(seed)  # the initial weights too depend only on the seed (torch seeds itself randomly)
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
     result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
-                        run_dir=Path(run_root) / name, progress=progress, device=device,
+                        run_dir=run_dir, progress=progress, device=device,
                         snapshot_at=snapshot_at)
     wall = time.time() - t0
     policy.to("cpu")  # exported weights live on the CPU, wherever they were trained
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
     policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall,
-                                   device)
+                                   device, seeded_init)
     policy.save_pretrained(out)
+    render_card(out)  # results measured on these very weights (an unchanged re-export) stay on the card
     atomic_write_text(out / "training.json", json.dumps({
         "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
         "wall_time_s_this_call": round(wall, 1),
         "wall_time_s_total": round(final.get("wall_time_s", wall), 1), "final_log": final, "machine": platform.machine(),
-        "threads": torch.get_num_threads(), "device": str(device or "cpu"), "episodes": len(dataset), "env_steps": dataset.num_steps,
+        "threads": torch.get_num_threads(), "device": str(device or "cpu"), "initial_weights_seeded": seeded_init, "episodes": len(dataset), "env_steps": dataset.num_steps,
         "tasks": dataset.task_names}, indent=2) + "\n")
     return out
+
+
+def initial_weights_seeded(run_dir: Path, seed: int) -> bool:
+    """Whether the run in `run_dir` drew its initial weights from `seed`. A fresh run records
+    that in `init.json`; a run resumed without one began before `train-zoo` seeded torch
+    (commit 0341c83), so its initial weights were not seeded."""
+    marker = run_dir / "init.json"
+    if not (run_dir / "checkpoint.json").exists():  # a fresh run: this call draws the initial weights
+        run_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(marker, json.dumps({"initial_weights_seed": seed}) + "\n")
+        return True
+    try:
+        return json.loads(marker.read_text())["initial_weights_seed"] == seed
+    except (OSError, ValueError, KeyError):
+        return False
 
 
 def already_exported(out: Path, config: dict, **recipe) -> bool:
@@ -93,7 +112,8 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
     return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
-def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None) -> str:
+def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None,
+               seeded_init=True) -> str:
     cfg = policy.config
     return "\n".join([
         f"# {name}", "",
@@ -102,7 +122,10 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
         f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
         f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
-        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed} (initial weights and batches); final loss {final.get('loss', float('nan')):.4f}",
+        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; final loss {final.get('loss', float('nan')):.4f}",
+        f"- initial weights: drawn from seed {seed}, as are the batches" if seeded_init else
+        "- initial weights: not seeded (this run began before `train-zoo` seeded torch, commit 0341c83); the batches "
+        "follow the seed, so a retrain with the command below gives a comparable model, not these exact weights",
         f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min in all, summed over resumed calls "
         f"({wall / 60:.1f} min in the last one), on "
         + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
