@@ -11,7 +11,7 @@ set -u
 cd "$(dirname "$0")/.."
 mkdir -p runs/zoo
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
-STEPS=${STEPS:-20000}
+STEPS=${STEPS:-40000}
 BATCH=${BATCH:-64}
 LR=${LR:-1e-3}
 SNAPSHOT_AT=${SNAPSHOT_AT:-}  # e.g. 5000,10000: also keep the policy at these steps (learning curves)
@@ -28,10 +28,10 @@ queue() {
   done
 }
 
-# Balanced by measured cost at the zoo preset (1 thread, 20k steps): MaskDP ~50 min, Goal-GPT
-# ~35, GPT ~70, Goal-MLP ~5. A domain finishes before the next one starts. DOMAINS lists the
-# domains whose experts are final (quadruped joins once its two experts meet their targets).
-DOMAINS=${DOMAINS:-walker cheetah}
+# Balanced by measured cost at the zoo preset (1 thread, 40k steps): MaskDP ~100-120 min,
+# Goal-GPT ~60-80, GPT ~100, Goal-MLP ~10. A domain finishes before the next one starts.
+# Quadruped's experts are final below their targets; its zoo is trained on their data.
+DOMAINS=${DOMAINS:-walker cheetah quadruped}
 A=() B=()
 for d in $DOMAINS; do A+=("$d maskdp" "$d goal-gpt"); B+=("$d gpt" "$d goal-mlp"); done
 if [ "$QUEUES" = 1 ]; then

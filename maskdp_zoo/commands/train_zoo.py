@@ -5,7 +5,7 @@ batch for every model (resumable from runs/zoo/<name>), and exports fp16 checkpo
 model card to checkpoints/<model>-<domain>. Examples:
 
   maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale
-  maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 20000
+  maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 40000
   maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
 """
 from __future__ import annotations
@@ -33,7 +33,7 @@ def add_arguments(p):
     p.add_argument("--domain", required=True, choices=list(TASKS))
     p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
     p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
-    p.add_argument("--steps", type=int, default=20_000)
+    p.add_argument("--steps", type=int, default=40_000, help="training steps (default: 40000, the zoo's budget)")
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
