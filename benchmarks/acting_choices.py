@@ -2,7 +2,7 @@
 
     python benchmarks/acting_choices.py --domain walker cheetah [--seeds 0 1 2] [--limit 20]
 
-Acting fields (`goal_slack`, `query_window`, `long_queries`, `multigoal_slack`) change how a
+Acting fields (`goal_slack`, `query_window`, `long_queries`, `multigoal_slack`, `goal_history`) change how a
 trained policy lays out its query or which goal it chases; `from_pretrained(name, **fields)`
 sets them at load time. This script evaluates the bundled models of each domain on its suites
 (the benchmark's protocol and budget) under the settings the README's "Acting choices" section
@@ -28,9 +28,11 @@ ZOO = {}  # the bundled config's own acting fields
 SETTINGS = {
     "goal": [("maskdp", {"goal_slack": 0, "query_window": "plan"}),
              ("maskdp", {"goal_slack": 3, "query_window": "plan"}),
+             ("maskdp", {"goal_history": 16}),
              ("maskdp", ZOO)],
     "multigoal": [("maskdp", {"long_queries": "interpolate"}),
                   ("maskdp", {"multigoal_slack": 0}),
+                  ("maskdp", {"goal_history": 16}),
                   ("maskdp", ZOO),
                   ("goal-mlp", {"multigoal_slack": 0}),
                   ("goal-mlp", ZOO),

@@ -225,13 +225,13 @@ def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
     env = gym.make("maskdp/walker-walk-multigoal-v0", suite=suite_paths[("walker", "walk", "multigoal")])
     obs, _ = env.reset(options={"index": 0})
     full = tiny(MaskDP)  # context 16
-    q, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
+    q, _, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 65 and q["state_mask"].sum() == 6  # start + 5 goals, interpolated positions
     window = tiny(MaskDP, long_queries="window")
-    q, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
+    q, _, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 17 and q["state_mask"].sum() == 2  # no goal fits in 16 steps: the first is kept alone
     wide = tiny(MaskDP, long_queries="window", context=32)
-    q, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
+    q, _, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
     assert last == 29 and q["state_mask"].sum() == 3  # goals at 17 and 29 fit, 41.. wait their turn
     actions, info = rollout(window, env, 0)
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
@@ -257,7 +257,7 @@ def test_multigoal_slack_moves_on_once_a_goal_is_due(cls, suite_paths):
     batch = {k: np.asarray(v, np.float32)[None] for k, v in obs.items()}
     if cls is MaskDP:
         k = policy.pursued_goal(obs["time_left"])
-        q, last = policy._goal_query(obs["observation"], obs["goals"][k:], obs["time_left"][k:], 5)
+        q, _, last = policy._goal_query(obs["observation"], obs["goals"][k:], obs["time_left"][k:], 5)
         assert k == 1 and last == 24 and q["state_mask"].sum() == 3  # goals 2 and 3 (due at 24, 36) fit in 32
         assert np.array_equal(q["states"][12], obs["goals"][1]) and np.array_equal(q["states"][24], obs["goals"][2])
     else:
@@ -274,13 +274,13 @@ def test_goal_slack_and_query_window_shape_the_goal_query(suite_paths):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
     obs, _ = env.reset(options={"index": 0})
     budget = int(obs["time_left"][0])
-    q, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
+    q, _, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
     assert last == budget and len(q["state_mask"]) == budget + 1 and q["state_mask"][[0, budget]].all()
     slack = tiny(MaskDP, goal_slack=3)
-    q, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], slack.config.goal_slack)
+    q, _, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], slack.config.goal_slack)
     assert last == budget - 3 and np.array_equal(q["states"][last], obs["desired_goal"])
     ctx = tiny(MaskDP, query_window="context", context=32)
-    q, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
+    q, _, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
     assert last == budget and len(q["state_mask"]) == 32 and q["state_mask"].sum() == 2  # the rest is masked
     actions, info = rollout(ctx, env, 0)
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
@@ -329,3 +329,32 @@ def test_action_free_rows_hide_every_action_of_some_rows():
         assert 0.3 < free.float().mean() < 0.7 and visible.any(1).all()  # every row still keeps a token
     with pytest.raises(ValueError, match="action_free_rows"):
         tiny(MaskDP, action_free_rows=1.5)
+
+
+def test_goal_history_shows_the_episodes_last_steps_before_the_current_state(suite_paths):
+    env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
+    policy = tiny(MaskDP, goal_history=4, query_window="context", context=32)
+    obs, _ = env.reset(options={"index": 0})
+    seen = []
+    for _ in range(6):  # six steps: the history holds the last four (state, action) pairs
+        a = policy.act(obs)
+        seen.append((obs["observation"], a))
+        obs, *_ = env.step(a)
+    mem = policy._memory[0]
+    assert len(mem["goal_hist"]) == 4
+    assert all(np.array_equal(s, hs) and np.array_equal(a, ha) for (s, a), (hs, ha) in zip(seen[-4:], mem["goal_hist"]))
+    hist = policy._goal_history(mem, obs["time_left"])
+    q, h, last = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0, hist)
+    assert h == 4 and last == 4 + int(obs["time_left"][0]) and len(q["state_mask"]) == 32
+    assert q["state_mask"][:5].all() and q["action_mask"][:4].all() and not q["action_mask"][4:].any()
+    assert np.array_equal(q["states"][4], obs["observation"]) and np.array_equal(q["states"][last], obs["desired_goal"])
+    # the history makes room for the goal: never pushes it out of the context
+    assert len(policy._goal_history(mem, np.array([29.0], np.float32))) == 1
+    assert policy._goal_history(mem, np.array([31.0], np.float32)) == []
+    obs, _ = env.reset(options={"index": 1})  # a new episode starts with no history
+    policy.act(obs)
+    assert len(policy._memory[0]["goal_hist"]) == 1
+    actions, info = rollout(policy, env, 0)
+    assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
+    with pytest.raises(ValueError, match="goal_history"):
+        tiny(MaskDP, goal_history=-1)

@@ -66,6 +66,8 @@ class MaskDPConfig(ModelConfig):
     long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
     query_window: str = "plan"      # acting: a goal query spans the plan (paper) or, "context", the trained
                                     # window with the steps past the last goal masked, as in pretraining
+    goal_history: int = 0           # acting, goal and multi-goal: also show the last this-many observed
+                                    # (state, action) pairs of the episode before the current state
 
 
 @dataclass
@@ -88,7 +90,7 @@ class GPTConfig(ModelConfig):
 
 
 # Fields that only shape acting: changing them needs no retraining.
-ACTING_FIELDS = ("mode", "goal_slack", "multigoal_slack", "long_queries", "query_window")
+ACTING_FIELDS = ("mode", "goal_slack", "multigoal_slack", "long_queries", "query_window", "goal_history")
 
 CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}

@@ -1,7 +1,9 @@
 """The MaskDP policy: pretraining batches, `inpaint`, and goal/multigoal/prompt acting as inpainting.
 
 - Goal reaching: the current state at step 0, the goal at step g (its time left, less
-  `goal_slack`), every other state and all actions masked; inpaint and take action 0.
+  `goal_slack`), every other state and all actions masked; inpaint and take action 0. With
+  `goal_history=h`, the episode's last h observed (state, action) pairs come first and the
+  current state sits at step h.
 - Multi-goal: the same with every remaining goal placed at its own step (foresight).
 - Prompting: the last C observed state-action pairs plus the current state are visible;
   the future is masked; take the action at the current step.
@@ -38,6 +40,8 @@ class MaskDP(Policy):
             raise ValueError(f"query_window must be 'plan' or 'context'; got {self.config.query_window!r}")
         if self.config.long_queries not in ("interpolate", "window"):
             raise ValueError(f"long_queries must be 'interpolate' or 'window'; got {self.config.long_queries!r}")
+        if int(self.config.goal_history) < 0:
+            raise ValueError(f"goal_history counts past steps to show and must be >= 0; got {self.config.goal_history}")
         self.model = MaskDPModel(self.config)
 
     @property
@@ -126,12 +130,14 @@ class MaskDP(Policy):
         return {"states": np.zeros((L, D), np.float32), "actions": np.zeros((L, A), np.float32),
                 "state_mask": np.zeros(L, bool), "action_mask": np.zeros(L, bool)}
 
-    def _goal_query(self, state, goals, time_left, slack):
-        """Current state at step 0, each goal at its step (`slack` steps before its deadline, at
-        least one step after the previous); returns (query, steps until the last goal)."""
-        steps, last = [], 0
+    def _goal_query(self, state, goals, time_left, slack, history=()):
+        """The episode's last observed (state, action) pairs `history` (if any) at steps 0..h-1,
+        the current state at step h, each goal at h + its step (`slack` steps before its
+        deadline, at least one step after the previous); returns (query, h, step of the last goal)."""
+        h = len(history)
+        steps, last = [], h
         for t in time_left:
-            p = max(int(t) - slack, 1, last + 1)
+            p = max(h + int(t) - slack, h + 1, last + 1)
             steps.append(p)
             last = p
         if self.config.long_queries == "window" and steps:  # only the goals inside the context (at least one)
@@ -139,10 +145,19 @@ class MaskDP(Policy):
             goals, steps, last = goals[:len(inside)], inside, inside[-1]
         L = max(last + 1, self.config.context) if self.config.query_window == "context" else last + 1
         q = self._empty(L)
-        q["states"][0], q["state_mask"][0] = state, True
+        for j, (s, a) in enumerate(history):
+            q["states"][j], q["actions"][j], q["state_mask"][j], q["action_mask"][j] = s, a, True, True
+        q["states"][h], q["state_mask"][h] = state, True
         for g, p in zip(goals, steps):
             q["states"][p], q["state_mask"][p] = g, True
-        return q, last
+        return q, h, last
+
+    def _goal_history(self, mem, time_left) -> list:
+        """As many of the episode's last (state, action) pairs as `goal_history` asks for and the
+        context leaves room for (the current state and the next goal must still fit)."""
+        room = max(self.config.context - 2 - max(int(min(time_left)), 1), 0) if len(time_left) else 0
+        n = min(self.config.goal_history, room)
+        return mem.get("goal_hist", [])[-n:] if n > 0 else []
 
     def _prompt_query(self, state, hist_obs, hist_act, time_left):
         C = len(hist_obs)
@@ -169,11 +184,11 @@ class MaskDP(Policy):
                 q, first = self._prompt_query(obs["observation"][i], mem["hist_obs"], mem["hist_act"], tl[0])
             elif kind == "multigoal":  # the pursued goal and every later one
                 k = self.pursued_goal(tl)
-                q, last = self._goal_query(obs["observation"][i], obs["goals"][i][k:], tl[k:], self.config.multigoal_slack)
-                first, end = 0, last
+                q, first, end = self._goal_query(obs["observation"][i], obs["goals"][i][k:], tl[k:],
+                                                 self.config.multigoal_slack, self._goal_history(mem, tl[k:]))
             else:
-                q, last = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl, self.config.goal_slack)
-                first, end = 0, last
+                q, first, end = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl,
+                                                 self.config.goal_slack, self._goal_history(mem, tl))
             if kind == "prompt":
                 end = len(q["state_mask"])
             queries.append(q)
@@ -185,6 +200,9 @@ class MaskDP(Policy):
             actions[i] = mem["queue"].pop(0)
             if self.mode == "closed-loop":
                 mem["queue"] = []
+            if kind != "prompt" and self.config.goal_history > 0:  # what was just done, for later queries
+                mem["goal_hist"] = (mem.get("goal_hist", []) + [(obs["observation"][i], actions[i].copy())])[
+                    -self.config.goal_history:]
             if kind == "prompt":  # slide the prompt window over what was just done
                 mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i]])[1:]
                 mem["hist_act"] = (mem["hist_act"] + [actions[i]])[1:]
