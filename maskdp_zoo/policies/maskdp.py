@@ -201,9 +201,9 @@ class MaskDP(Policy):
             if self.mode == "closed-loop":
                 mem["queue"] = []
             if kind != "prompt" and self.config.goal_history > 0:  # what was just done, for later queries
-                mem["goal_hist"] = (mem.get("goal_hist", []) + [(obs["observation"][i], actions[i].copy())])[
+                mem["goal_hist"] = (mem.get("goal_hist", []) + [(obs["observation"][i].copy(), actions[i].copy())])[
                     -self.config.goal_history:]
             if kind == "prompt":  # slide the prompt window over what was just done
-                mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i]])[1:]
-                mem["hist_act"] = (mem["hist_act"] + [actions[i]])[1:]
+                mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i].copy()])[1:]
+                mem["hist_act"] = (mem["hist_act"] + [actions[i].copy()])[1:]
         return actions
