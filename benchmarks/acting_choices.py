@@ -1,6 +1,6 @@
 """How much each acting field moves goal reaching, on the bundled zoo, with no retraining.
 
-    python benchmarks/acting_choices.py --domain walker cheetah [--seeds 0 1 2] [--limit 20]
+    python benchmarks/acting_choices.py [--domain walker cheetah quadruped] [--seeds 0 1 2] [--limit 20]
 
 Acting fields (`goal_slack`, `query_window`, `long_queries`, `multigoal_slack`, `goal_history`) change how a
 trained policy lays out its query or which goal it chases; `from_pretrained(name, **fields)`
@@ -26,13 +26,13 @@ from maskdp_zoo import evaluate, from_pretrained
 
 ZOO = {}  # the bundled config's own acting fields
 SETTINGS = {
-    "goal": [("maskdp", {"goal_slack": 0, "query_window": "plan"}),
-             ("maskdp", {"goal_slack": 3, "query_window": "plan"}),
-             ("maskdp", {"goal_history": 16}),
+    "goal": [("maskdp", {"goal_slack": 0, "query_window": "plan", "goal_history": 0}),  # the official query
+             ("maskdp", {"query_window": "plan"}),
+             ("maskdp", {"goal_history": 0}),
              ("maskdp", ZOO)],
     "multigoal": [("maskdp", {"long_queries": "interpolate"}),
                   ("maskdp", {"multigoal_slack": 0}),
-                  ("maskdp", {"goal_history": 16}),
+                  ("maskdp", {"goal_history": 0}),
                   ("maskdp", ZOO),
                   ("goal-mlp", {"multigoal_slack": 0}),
                   ("goal-mlp", ZOO),
@@ -43,7 +43,7 @@ SETTINGS = {
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--domain", nargs="+", default=["walker", "cheetah"], choices=list(TASKS))
+    p.add_argument("--domain", nargs="+", default=list(TASKS), choices=list(TASKS))
     p.add_argument("--kind", nargs="+", default=["goal", "multigoal"], choices=list(SETTINGS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--limit", type=int, default=20)

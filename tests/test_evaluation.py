@@ -85,4 +85,5 @@ def test_comparison_tables_bold_the_best_learned_method_and_check_the_targets():
     assert "| walker-run | 4.00 ± 0.00 | **2.00 ± 0.00** | 3.00 ± 0.00 | 9.00 ± 0.00 |" in text
     assert "single-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 1 of 2 tasks: walker-walk" in text
     assert "multi-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 0 of 1 domains (target" in text
+    assert "walker, mean over its tasks: MaskDP (closed) 2.500, Goal-MLP 2.000, Goal-GPT 3.000" in text
     assert "skill prompting" not in text  # no prompt results, no prompt target line

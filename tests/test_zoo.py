@@ -122,6 +122,28 @@ def test_a_retrained_models_card_drops_the_results_of_its_old_weights(zoo, tmp_p
     assert "first command" not in card and "second command" in card
 
 
+def test_a_card_drops_the_results_of_acting_fields_its_config_no_longer_has(zoo, tmp_path):
+    from maskdp_zoo.zoo.cards import render_card, update_cards
+    folder = tmp_path / "maskdp-cheetah"
+    train_zoo_model("maskdp", "cheetah", steps=10, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
+                    run_root=tmp_path / "runs", export_root=folder, progress=False)
+    row = {"model": "maskdp-cheetah", "kind": "goal", "task": "cheetah-run", "method": "MaskDP (closed)",
+           "horizon": None, "seeds": [0], "limit": 2, "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
+           "summary": {"distance": {"mean": 3.0, "std": 0.0}}}
+    update_cards([row], "first command", root=tmp_path)
+    card = (folder / "README.md").read_text()
+    assert 'Printed by `first command`, acting with {"goal_history": 0, "goal_slack": 0' in card
+    config = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**config, "goal_history": 4}))  # acts differently now
+    render_card(folder)
+    assert "first command" not in (folder / "README.md").read_text()
+    assert "Not measured yet" in (folder / "README.md").read_text()
+    assert json.loads((folder / "results.json").read_text())[0]["acting"]["goal_history"] == 0  # kept on file
+    update_cards([{**row, "task": "cheetah-run_backward"}], "second command", root=tmp_path)
+    card = (folder / "README.md").read_text()
+    assert "first command" not in card and '"goal_history": 4' in card
+
+
 def test_replace_section_keeps_the_sections_after_results():
     from maskdp_zoo.zoo.cards import replace_section
     card = "# m\n\n## Training\n\nx\n\n## Results\n\nold\n\n## License\n\nMIT\n"
@@ -177,6 +199,20 @@ def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tm
     training = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "training.json").read_text())
     assert training["device"] == "cpu" and training["lr"] == 2e-3
     assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"
+
+
+def test_train_zoo_set_trains_a_variant_apart_from_the_zoo(zoo, tmp_path):
+    argv = ["train-zoo", "--domain", "cheetah", "--model", "maskdp", "--scale", "tiny", "--steps", "10",
+            "--batch-size", "8", "--episodes", "1", "--set", '{"loss": "masked"}']
+    for extra in ([], ["--export-root", str(tmp_path / "x")], ["--run-root", str(tmp_path / "r")]):
+        with pytest.raises(SystemExit, match="own --run-root"):  # it would resume or replace the zoo's model
+            cli(argv + extra)
+    with pytest.raises(SystemExit, match="name one with --model"):
+        cli(argv[:4] + ["maskdp", "gpt"] + argv[5:] + ["--run-root", str(tmp_path / "r"), "--export-root", "x"])
+    assert cli(argv + ["--run-root", str(tmp_path / "r"), "--export-root", str(tmp_path / "x")]) == 0
+    config = json.loads((tmp_path / "x" / "maskdp-cheetah" / "config.json").read_text())
+    assert config["loss"] == "masked"
+    assert json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "config.json").read_text())["loss"] == "total"
 
 
 def test_a_resumed_models_card_gives_the_wall_time_of_all_its_calls(zoo, tmp_path):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 from envs.tasks import TASKS, check_task
 
@@ -27,3 +28,16 @@ def parse_tasks(value: str) -> list[tuple[str, str]]:
 
 TASK_HELP = "task as <domain>-<task>: " + ", ".join(f"{d}-{t}" for d, ts in TASKS.items() for t in ts)
 TASKS_HELP = TASK_HELP + "; or a domain (" + ", ".join(TASKS) + ") for all its tasks"
+
+
+def parse_overrides(text: str | None) -> dict:
+    """--set's JSON object of config fields ('{"goal_slack": 0}'), or {} when not given."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except ValueError as e:
+        raise SystemExit(f"--set needs a JSON object such as '{{\"goal_slack\": 0}}'; got {text!r} ({e})")
+    if not isinstance(value, dict):
+        raise SystemExit(f"--set needs a JSON object of config fields; got {text!r}")
+    return value

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASK_HELP, parse_overrides, parse_task
 
 
 def add_arguments(p):
@@ -39,18 +39,6 @@ def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, 
             raise ValueError(f"the random policy has no config fields to set; got {sorted(fields)}")
         return RandomPolicy(task_spec(domain, TASKS[domain][0]).action_dim, seed=seed)
     return maskdp_zoo.from_pretrained(name, **fields)
-
-
-def parse_overrides(text: str | None) -> dict:
-    if not text:
-        return {}
-    try:
-        value = json.loads(text)
-    except ValueError as e:
-        raise SystemExit(f"--set needs a JSON object such as '{{\"goal_slack\": 0}}'; got {text!r} ({e})")
-    if not isinstance(value, dict):
-        raise SystemExit(f"--set needs a JSON object of config fields; got {text!r}")
-    return value
 
 
 def run(args) -> int:

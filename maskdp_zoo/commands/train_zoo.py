@@ -7,6 +7,8 @@ model card to checkpoints/<model>-<domain>. Examples:
   maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale
   maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 40000
   maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
+  maskdp-zoo train-zoo --domain walker --model maskdp --set '{"loss": "masked"}' \
+      --run-root runs/variants --export-root runs/variants/export    # a variant, kept apart from the zoo
 """
 from __future__ import annotations
 
@@ -47,12 +49,23 @@ def add_arguments(p):
                    help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
                         "(for learning curves), e.g. 5000,10000")
     p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
+    p.add_argument("--set", default=None, metavar="JSON",
+                   help='config fields over the preset, e.g. \'{"loss": "masked"}\'; with --model naming one '
+                        'model type. Pair it with its own --run-root and --export-root, so the zoo is left as it is')
 
 
 def run(args) -> int:
     import torch
 
+    from maskdp_zoo.commands.common import parse_overrides
     from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
+
+    fields = parse_overrides(args.set)
+    if fields and len(args.model) != 1:
+        raise SystemExit(f"--set sets fields of one model type's config; name one with --model (got {args.model})")
+    if fields and (args.export_root is None or Path(args.run_root) == Path("runs/zoo")):
+        raise SystemExit("--set trains a variant: give it its own --run-root (not runs/zoo, whose runs it would "
+                         "resume) and an --export-root (not checkpoints/, whose models it would replace)")
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -62,6 +75,6 @@ def run(args) -> int:
                               scale=args.scale, data_root=args.data_root, episodes=args.episodes,
                               run_root=args.run_root, device=device, snapshot_at=args.snapshot_at,
                               export_root=None if args.export_root is None else
-                              Path(args.export_root) / zoo_name(model_type, args.domain))
+                              Path(args.export_root) / zoo_name(model_type, args.domain), **fields)
         print(f"exported {out}")
     return 0

@@ -84,13 +84,15 @@ def targets(results: list[dict]) -> str:
                 continue
             key = t.split("-")[0] if kind == "multigoal" else t
             groups.setdefault(key, []).append([m["distance"]["mean"]] + [b["distance"]["mean"] for b in base])
-        won = [(g, float(np.mean([v[0] for v in vals])) < min(float(np.mean([v[i] for v in vals])) for i in (1, 2)))
-               for g, vals in groups.items()]
-        if won:
-            wins = [g for g, w in won if w]
+        means = {g: [float(np.mean([v[i] for v in vals])) for i in range(3)] for g, vals in groups.items()}
+        wins = [g for g, (m, mlp, gpt) in means.items() if m < min(mlp, gpt)]
+        if means:
             lines.append(f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
-                         f"Goal-MLP and Goal-GPT in {len(wins)} of {len(won)} {unit}"
+                         f"Goal-MLP and Goal-GPT in {len(wins)} of {len(means)} {unit}"
                          f"{': ' + ', '.join(wins) if wins else ''} (target: {need}).")
+        if kind == "multigoal":  # what the domain check compared
+            lines += [f"  - {g}, mean over its tasks: MaskDP (closed) {m:.3f}, Goal-MLP {mlp:.3f}, Goal-GPT {gpt:.3f}"
+                      for g, (m, mlp, gpt) in means.items()]
     prompt = [(t, by[("prompt", t, "MaskDP (closed)", 60)]["ratio"]["mean"]) for t in tasks("prompt")
               if ("prompt", t, "MaskDP (closed)", 60) in by and "ratio" in by[("prompt", t, "MaskDP (closed)", 60)]]
     if prompt:

@@ -104,13 +104,16 @@ _PRESETS = {
     # 5 steps after the goal's own step, so each goal is pursued until its own step and then the
     # next one (same rule, same budget for all). long_queries="window": at context 32 a 5-goal
     # plan (60 steps) does not fit, and the goals inside the window beat interpolated positions.
+    # goal_history=16: a goal query also shows the episode's last 16 (state, action) pairs, as
+    # Goal-GPT reads its history; it helps 11 of 14 reaching cells (README: "Acting choices").
     "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3,
-                           query_window="context", multigoal_slack=5, long_queries="window"),
+                           query_window="context", multigoal_slack=5, long_queries="window",
+                           goal_history=16),
             "goal-mlp": dict(width=256, depth=4, context=32, multigoal_slack=5),
             "goal-gpt": dict(width=64, context=32, depth=3, heads=4, multigoal_slack=5),
             "gpt": dict(width=64, context=32, depth=3, heads=4)},
     "paper": {"maskdp": dict(width=256, context=64, encoder_depth=3, decoder_depth=2, heads=4, goal_slack=3,
-                             query_window="context", multigoal_slack=5),
+                             query_window="context", multigoal_slack=5, goal_history=16),
               "goal-mlp": dict(width=1024, depth=5, context=64, multigoal_slack=5),
               "goal-gpt": dict(width=256, context=64, depth=5, heads=4, multigoal_slack=5),
               "gpt": dict(width=256, context=64, depth=5, heads=4)},

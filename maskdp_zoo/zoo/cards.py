@@ -2,10 +2,12 @@
 
 `maskdp-zoo benchmark --update-cards` calls `update_cards` with its results. Every model that
 was evaluated keeps its rows in `checkpoints/<name>/results.json`, each with the command that
-printed it and the sha256 of the weights it measured; a new run replaces the rows it measured
-again (same kind, task, method, horizon) and keeps the others, so results measured by separate
-commands add up. Rows measured on other weights (the model was retrained since) are dropped,
-so a card never shows a retrained model with its predecessor's numbers. The card's
+printed it, the sha256 of the weights it measured and the acting fields of the config it acted
+with (`goal_slack`, `goal_history`, ...); a new run replaces the rows it measured again (same
+kind, task, method, horizon) and keeps the others, so results measured by separate commands add
+up. Rows measured on other weights (the model was retrained since) or with other acting fields
+(its config.json was changed since) are dropped, so a card never shows numbers its checkpoint
+does not give. The card's
 "## Results" section is then rendered from that file, one table group per command; the rest of
 the card is kept. Files are rewritten atomically.
 """
@@ -17,8 +19,11 @@ from pathlib import Path
 from maskdp_zoo.evaluation.report import markdown
 from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
+from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS
 
 HEADING = "## Results"
+NOT_MEASURED = (HEADING + "\n\nNot measured yet: `maskdp-zoo benchmark --update-cards` writes them here, with its "
+                "command and seeds.\n")
 
 
 def row_key(r: dict) -> tuple:
@@ -29,7 +34,9 @@ def results_section(rows: list[dict]) -> str:
     """Markdown for rows that each carry their "command": one group of tables per command."""
     lines = [HEADING, ""]
     for command in dict.fromkeys(r["command"] for r in rows):
-        lines += [f"Printed by `{command}`:", "",
+        acting = next((r["acting"] for r in rows if r["command"] == command and r.get("acting")), None)
+        lines += [f"Printed by `{command}`" + (f", acting with {json.dumps(acting, sort_keys=True)}" if acting else "")
+                  + ":", "",
                   markdown([r for r in rows if r["command"] == command]).replace("#### ", "### ").strip(), ""]
     return "\n".join(lines)
 
@@ -54,8 +61,9 @@ def update_cards(results: list[dict], command: str, root: str | Path | None = No
         folder = root / name
         if not folder.is_dir():
             raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
-        weights = weights_sha256(folder)
-        new = [{**r, "command": command, "weights_sha256": weights} for r in results if r.get("model") == name]
+        weights, acting = weights_sha256(folder), acting_fields(folder)
+        new = [{**r, "command": command, "weights_sha256": weights, "acting": acting}
+               for r in results if r.get("model") == name]
         fresh = {row_key(r) for r in new}
         rows = [r for r in current_rows(folder) if row_key(r) not in fresh] + new
         atomic_write_text(folder / "results.json", json.dumps(rows, indent=2) + "\n")
@@ -68,12 +76,24 @@ def weights_sha256(folder: Path) -> str | None:
     return sha256(weights) if weights.exists() else None
 
 
+def acting_fields(folder: Path) -> dict:
+    """The acting fields of `folder`'s config.json, with the defaults of fields it predates."""
+    try:
+        config = json.loads((folder / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
+    return {k: config.get(k, defaults.get(k)) for k in ACTING_FIELDS  # each row's method names its mode
+            if k != "mode" and (k in config or k in defaults)}
+
+
 def current_rows(folder: Path) -> list[dict]:
-    """The rows of `folder`'s results.json that were measured on its present weights."""
+    """The rows of `folder`'s results.json that were measured on its present weights and, where
+    a row records them, with its present acting fields."""
     store = folder / "results.json"
     rows = json.loads(store.read_text()) if store.exists() else []
-    weights = weights_sha256(folder)
-    return [r for r in rows if r.get("weights_sha256") == weights]
+    weights, acting = weights_sha256(folder), acting_fields(folder)
+    return [r for r in rows if r.get("weights_sha256") == weights and r.get("acting", acting) == acting]
 
 
 def render_card(folder: Path, rows: list[dict] | None = None) -> Path:
@@ -85,4 +105,6 @@ def render_card(folder: Path, rows: list[dict] | None = None) -> Path:
     if rows:
         old = card.read_text() if card.exists() else f"# {folder.name}\n"
         atomic_write_text(card, replace_section(old, results_section(rows)))
+    elif card.exists() and HEADING in card.read_text().split("\n"):  # its old rows no longer hold
+        atomic_write_text(card, replace_section(card.read_text(), NOT_MEASURED))
     return card

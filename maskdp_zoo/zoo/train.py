@@ -21,7 +21,7 @@ from maskdp_zoo.fileio import atomic_write_text
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, preset
 from maskdp_zoo.policies import POLICY_CLASSES
-from maskdp_zoo.zoo.cards import render_card
+from maskdp_zoo.zoo.cards import NOT_MEASURED, render_card
 
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
 
@@ -131,5 +131,4 @@ def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final,
         + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
         f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
         f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
-        "## Results", "",
-        "Not measured yet: `maskdp-zoo benchmark --update-cards` writes them here, with its command and seeds.", ""])
+        NOT_MEASURED])
