@@ -117,6 +117,17 @@ def test_resume_after_interrupt_is_exact(dataset, tmp_path):
     assert len(log_rows(tmp_path / "cut")) == 8
 
 
+def test_a_run_of_another_model_config_is_not_resumed(dataset, tmp_path):
+    fit(make_policy(), dataset, run_dir=tmp_path, steps=10, checkpoint_every=5, **FAST)
+    other = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", loss="masked"))
+    before = weights(other)
+    with pytest.raises(ValueError, match=r"another model config .*'loss': \('total', 'masked'\)"):
+        fit(other, dataset, run_dir=tmp_path, steps=20, **FAST)
+    assert all(torch.equal(before[k], v) for k, v in other.state_dict().items())  # its weights are untouched
+    acting = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", goal_history=4))
+    assert fit(acting, dataset, run_dir=tmp_path, steps=20, **FAST)["step"] == 20  # acting fields may differ
+
+
 def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):
     fit(make_policy(), dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, stop_after=11, **FAST)
     meta = json.loads((tmp_path / "checkpoint.json").read_text())

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import os
 import time
 import warnings
@@ -13,8 +14,8 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-from maskdp_zoo.models.configs import TrainConfig
-from maskdp_zoo.training.checkpoint import load_training_state, save_training_state
+from maskdp_zoo.models.configs import ACTING_FIELDS, TrainConfig
+from maskdp_zoo.training.checkpoint import STATE_NAME, load_training_state, save_training_state
 
 _ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for an exact resume
 
@@ -70,6 +71,9 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     train_args = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items() if k in _ARGS}
 
     step, history, accum, wall = 0, [], {}, 0.0
+    model_config = trained_config(policy)
+    if run_dir is not None and resume:
+        check_same_config(run_dir, model_config)  # before the policy's weights are overwritten
     meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
     if meta is not None:
         step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
@@ -119,6 +123,7 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
             if writes and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
                 save_training_state(run_dir, step, policy, optimizer, rng, extra={
                     "history": history, "log_accum": accum, "train_args": train_args, "world_size": world,
+                    "model_config": model_config,
                     "wall_time_s": wall + time.perf_counter() - start})
             if writes and (step in snapshots or (snapshots and step == cfg.steps)):
                 policy.save_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
@@ -211,3 +216,27 @@ def _tensorboard(log_dir, purge_step):
         warnings.warn("tensorboard=True but tensorboard is not installed; logging to log.csv only", stacklevel=3)
         return None
     return SummaryWriter(str(log_dir), purge_step=purge_step)
+
+
+def trained_config(policy) -> dict | None:
+    """The policy's config without its acting fields: what a resumed run must share."""
+    config = getattr(policy, "config", None)
+    if config is None or not hasattr(config, "to_dict"):
+        return None
+    return {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in ACTING_FIELDS}
+
+
+def check_same_config(run_dir: Path, model_config: dict | None) -> None:
+    """Refuse to resume a run of another model config (say another loss), which would silently
+    continue the old model under the new config's name. Runs saved before checkpoints recorded
+    their config cannot be checked."""
+    try:
+        saved = json.loads((Path(run_dir) / STATE_NAME).read_text()).get("model_config")
+    except (OSError, ValueError):
+        return  # no checkpoint (a fresh run); a corrupt one is reported by load_training_state
+    if saved is None or model_config is None or saved == model_config:
+        return
+    diff = {k: (saved.get(k), model_config.get(k)) for k in sorted(set(saved) | set(model_config))
+            if saved.get(k) != model_config.get(k)}
+    raise ValueError(f"{run_dir} holds a run of another model config (checkpoint, this policy): {diff}; resume "
+                     "it with its own config, or train this one in another run_dir")
