@@ -106,9 +106,12 @@ _PRESETS = {
     # plan (60 steps) does not fit, and the goals inside the window beat interpolated positions.
     # goal_history=16: a goal query also shows the episode's last 16 (state, action) pairs, as
     # Goal-GPT reads its history; it helps 11 of 14 reaching cells (README: "Acting choices").
+    # loss="masked" (zoo only; the paper preset keeps the paper's "total"): the official code's
+    # other loss, over the masked tokens only; at the zoo's scale it trains a better MaskDP in
+    # every domain (README: "Known gap").
     "zoo": {"maskdp": dict(width=64, context=32, encoder_depth=2, decoder_depth=1, heads=4, goal_slack=3,
                            query_window="context", multigoal_slack=5, long_queries="window",
-                           goal_history=16),
+                           goal_history=16, loss="masked"),
             "goal-mlp": dict(width=256, depth=4, context=32, multigoal_slack=5),
             "goal-gpt": dict(width=64, context=32, depth=3, heads=4, multigoal_slack=5),
             "gpt": dict(width=64, context=32, depth=3, heads=4)},
