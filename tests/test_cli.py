@@ -1,6 +1,8 @@
 """Every subcommand has a useful --help; bad arguments are refused with a clear message."""
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from maskdp_zoo.cli import COMMANDS, main
@@ -35,6 +37,19 @@ def test_eval_set_overrides_acting_fields(tmp_path, capsys):
         main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]"])
     with pytest.raises(ValueError, match="goal_slak"):
         main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}'])
+
+
+def test_eval_start_scores_a_later_slice_of_the_suite(tmp_path):
+    def scores(*extra):
+        out = tmp_path / "_".join(extra or ("all",))
+        assert main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(out),
+                     *extra]) == 0
+        (js,) = out.glob("*.json")
+        return json.loads(js.read_text())[0]
+    whole, tail = scores("--limit", "3"), scores("--start", "1", "--limit", "2")
+    assert tail["start"] == 1 and tail["per_seed"]["0"]["episodes"] == 2 and whole["per_seed"]["0"]["episodes"] == 3
+    with pytest.raises(ValueError, match="start must index an entry"):
+        main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--start", "100000"])
 
 
 def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys):

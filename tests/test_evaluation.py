@@ -49,6 +49,18 @@ def test_harness_takes_act_only_and_callable_policies(suite_paths):
     assert len(run_suite(gpt, "walker", "walk", "goal", suite=path, num_envs=5, progress=False)["entries"]) == 8
 
 
+def test_start_and_limit_pick_a_slice_of_the_suite(suite_paths):
+    path = suite_paths[("walker", "walk", "goal")]
+    zero = lambda obs: np.zeros((len(obs["observation"]), 6), np.float32)  # noqa: E731
+    full = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False)["entries"]
+    part = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=5, limit=2)["entries"]
+    assert [e["min_distance"] for e in part] == [e["min_distance"] for e in full[5:7]]
+    tail = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=6, limit=50)["entries"]
+    assert len(tail) == 2
+    with pytest.raises(ValueError, match="start must index an entry"):
+        run_suite(zero, "walker", "walk", "goal", suite=path, progress=False, start=8)
+
+
 def test_harness_refuses_a_checkpoint_from_another_domain(suite_paths):
     policy = MaskDP(preset("maskdp", "tiny", **WALKER))
     with pytest.raises(ValueError, match="trained on walker"):

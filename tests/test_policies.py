@@ -331,6 +331,24 @@ def test_action_free_rows_hide_every_action_of_some_rows():
         tiny(MaskDP, action_free_rows=1.5)
 
 
+def test_query_rows_are_masked_like_acting_queries():
+    T = 16
+    visible = tiny(MaskDP, query_rows=1.0).model.random_masking(300, T, np.random.default_rng(0))
+    s, a = visible[:, 0::2], visible[:, 1::2]
+    h = a.sum(1)  # the shown history: actions 0 .. h-1, nothing after
+    assert torch.equal(a, torch.arange(T)[None] < h[:, None])
+    for r in range(300):
+        assert s[r, :h[r] + 1].all()  # history states and the current state
+        assert 0 <= s[r, h[r] + 1:].sum() <= 2  # at most two goals later
+    goals = s.sum(1) - h - 1
+    assert {0, 1, 2} <= set(goals.tolist()) and h.min() == 0 and h.max() == T - 2
+    mixed = tiny(MaskDP, query_rows=0.5).model.random_masking(400, T, np.random.default_rng(1))
+    prefix = (mixed[:, 1::2] == (torch.arange(T)[None] < mixed[:, 1::2].sum(1, keepdim=True))).all(1)
+    assert 0.4 < prefix.float().mean() < 0.75  # the query rows, and random rows that happen to look alike
+    with pytest.raises(ValueError, match="query_rows"):
+        tiny(MaskDP, query_rows=-0.1)
+
+
 def test_goal_history_shows_the_episodes_last_steps_before_the_current_state(suite_paths):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
     policy = tiny(MaskDP, goal_history=4, query_window="context", context=32)

@@ -22,6 +22,8 @@ def add_arguments(p):
                    help='config fields to override at load time, e.g. \'{"goal_slack": 0}\' (acting fields)')
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
     p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
+    p.add_argument("--start", type=int, default=0,
+                   help="skip the suite's first entries: evaluate entries START .. START + LIMIT - 1 (default: 0)")
     p.add_argument("--horizon", type=int, nargs="+", default=[60], help="prompt horizons (default: 60)")
     p.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector env (default: 16)")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
@@ -57,7 +59,7 @@ def run(args) -> int:
     for kind in args.kind:
         for h in (args.horizon if kind == "prompt" else [None]):
             r = evaluate(policy, f"{domain}-{task}", kind, seeds=args.seeds, num_envs=args.num_envs,
-                         limit=args.limit, horizon=h or 60)
+                         limit=args.limit, horizon=h or 60, start=args.start)
             results.append({**r, "method": method})
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
     print(markdown(results))

@@ -45,10 +45,15 @@ def _step_fn(policy: Any):
 
 
 def run_suite(policy, domain: str, task: str, kind: str, seed: int = 0, num_envs: int = 16,
-              limit: int | None = None, horizon: int = 60, suite=None, progress: bool = True) -> dict:
-    """Roll `policy` out on every entry (or the first `limit`) of one suite; returns raw per-entry results."""
+              limit: int | None = None, horizon: int = 60, suite=None, progress: bool = True,
+              start: int = 0) -> dict:
+    """Roll `policy` out on every entry of one suite from entry `start` on (at most `limit` of
+    them); returns raw per-entry results."""
     suite = resolve_suite(suite if suite is not None else suite_name(domain, task, kind, seed), domain, task, kind)
-    entries = list(range(len(suite) if limit is None else min(limit, len(suite))))
+    if not 0 <= int(start) < len(suite):
+        raise ValueError(f"start must index an entry of the suite (0 to {len(suite) - 1}); got {start}")
+    stop = len(suite) if limit is None else min(int(start) + limit, len(suite))
+    entries = list(range(int(start), stop))
     num_envs = max(1, min(num_envs, len(entries)))
     orders = [entries[k::num_envs] for k in range(num_envs)]
     kwargs = {"suite": suite, **({"horizon": horizon} if kind == "prompt" else {})}
@@ -122,14 +127,15 @@ def score(kind: str, entries: list[dict]) -> dict:
 
 
 def evaluate(policy, task: str, kind: str, seeds=(0, 1, 2), num_envs: int = 16, limit: int | None = None,
-             horizon: int = 60, progress: bool = True) -> dict:
+             horizon: int = 60, progress: bool = True, start: int = 0) -> dict:
     """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
-    for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std."""
+    for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
+    `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1."""
     domain, _, task_name = task.partition("-")
     per_seed = {}
     for s in seeds:
         run = run_suite(policy, domain, task_name, kind, seed=s, num_envs=num_envs, limit=limit, horizon=horizon,
-                        progress=progress)
+                        progress=progress, start=start)
         per_seed[int(s)] = {**score(kind, run["entries"]), "episodes": len(run["entries"]),
                             "seconds": round(run["seconds"], 2)}
     keys = [k for k, v in per_seed[int(seeds[0])].items() if isinstance(v, (float, list)) and k != "seconds"]
@@ -138,4 +144,4 @@ def evaluate(policy, task: str, kind: str, seeds=(0, 1, 2), num_envs: int = 16, 
         vals = np.array([per_seed[int(s)][k] for s in seeds], dtype=float)
         summary[k] = {"mean": vals.mean(0).tolist(), "std": vals.std(0).tolist()}
     return {"task": task, "kind": kind, "horizon": horizon if kind == "prompt" else None, "seeds": list(seeds),
-            "limit": limit, "per_seed": per_seed, "summary": summary}
+            "limit": limit, "start": int(start), "per_seed": per_seed, "summary": summary}

@@ -62,6 +62,8 @@ class MaskDPConfig(ModelConfig):
     position_encoding: str = "tokens"  # sin-cos over the 2T tokens (paper), or "timesteps" (s_t, a_t share one)
     loss: str = "total"             # MSE over every token (paper), or "masked": over the masked tokens only
     action_free_rows: float = 0.0   # probability that a row also masks all its actions, as goal queries do
+    query_rows: float = 0.0         # probability that a row is masked like an acting query instead (a shown
+                                    # history, the current state, 0-2 goals); 0 = random masking only (paper)
     mode: str = "closed-loop"       # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
     long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
     query_window: str = "plan"      # acting: a goal query spans the plan (paper) or, "context", the trained

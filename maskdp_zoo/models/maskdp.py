@@ -28,8 +28,9 @@ class MaskDPModel(nn.Module):
         W = cfg.width
         self.state_embed = nn.Linear(cfg.obs_dim, W)
         self.action_embed = nn.Linear(cfg.action_dim, W)
-        if not 0.0 <= cfg.action_free_rows <= 1.0:
-            raise ValueError(f"action_free_rows is a probability in [0, 1]; got {cfg.action_free_rows}")
+        for name in ("action_free_rows", "query_rows"):
+            if not 0.0 <= getattr(cfg, name) <= 1.0:
+                raise ValueError(f"{name} is a probability in [0, 1]; got {getattr(cfg, name)}")
         if cfg.loss not in ("total", "masked"):
             raise ValueError(f"loss must be 'total' or 'masked'; got {cfg.loss!r}")
         if cfg.position_encoding not in ("tokens", "timesteps"):
@@ -53,17 +54,39 @@ class MaskDPModel(nn.Module):
         A mask ratio drawn from `mask_ratios`, one per batch (the official code) or one per
         row (`ratio_per_sample`); states and actions are masked independently (as the paper's
         text says), each keeping round(T * (1 - ratio)) >= 1. With `action_free_rows` > 0,
-        that fraction of rows also hides all its actions, the pattern of a goal query.
+        that fraction of rows also hides all its actions, the pattern of a goal query. With
+        `query_rows` > 0, that fraction of rows is masked the way acting queries are instead.
         """
         size = batch_size if self.cfg.ratio_per_sample else 1
         ratios = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=size)
         if self.cfg.mask_jointly:  # one random subset of all 2T tokens (may keep no action at all)
             n_keep = np.maximum(1, np.round(2 * T * (1.0 - ratios)).astype(np.int64))[:, None]
-            return self._drop_actions(torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep), rng)
+            visible = torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep)
+            return self._query_rows(self._drop_actions(visible, rng), rng)
         n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
-        return self._drop_actions(interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng)
+        visible = self._drop_actions(interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng)
+        return self._query_rows(visible, rng)
+
+    def _query_rows(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
+        """With probability `query_rows`, a row takes the layout of an acting query: the first h
+        (state, action) pairs (h uniform in 0 .. T-2), the state at step h, and 0, 1 or 2 later
+        states (goals) visible; every other token masked. h = 0 with one goal is the paper's
+        single-goal query, two goals a multi-goal one, no goal a prompt."""
+        p = float(self.cfg.query_rows)
+        if p <= 0.0:
+            return visible
+        B, T = visible.shape[0], visible.shape[1] // 2
+        for r in np.flatnonzero(rng.random(B) < p):
+            h = int(rng.integers(0, T - 1))
+            goals = rng.choice(np.arange(h + 1, T), size=min(int(rng.integers(0, 3)), T - 1 - h), replace=False)
+            row = torch.zeros(2 * T, dtype=torch.bool)
+            row[0:2 * h:2] = row[1:2 * h:2] = True  # the history's states and actions
+            row[2 * h] = True  # the current state
+            row[2 * torch.as_tensor(goals, dtype=torch.long)] = True
+            visible[r] = row
+        return visible
 
     def _drop_actions(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
         """With probability `action_free_rows`, a row (that keeps a state) also hides every action."""

@@ -73,7 +73,7 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     step, history, accum, wall = 0, [], {}, 0.0
     model_config = trained_config(policy)
     if run_dir is not None and resume:
-        check_same_config(run_dir, model_config)  # before the policy's weights are overwritten
+        check_same_config(run_dir, model_config, trained_config(type(policy.config)()))  # before weights load
     meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
     if meta is not None:
         step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
@@ -219,22 +219,26 @@ def _tensorboard(log_dir, purge_step):
 
 
 def trained_config(policy) -> dict | None:
-    """The policy's config without its acting fields: what a resumed run must share."""
-    config = getattr(policy, "config", None)
+    """The policy's config (or a config itself) without its acting fields: what a resumed run must share."""
+    config = policy if hasattr(policy, "to_dict") else getattr(policy, "config", None)
     if config is None or not hasattr(config, "to_dict"):
         return None
     return {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in ACTING_FIELDS}
 
 
-def check_same_config(run_dir: Path, model_config: dict | None) -> None:
+def check_same_config(run_dir: Path, model_config: dict | None, defaults: dict | None = None) -> None:
     """Refuse to resume a run of another model config (say another loss), which would silently
-    continue the old model under the new config's name. Runs saved before checkpoints recorded
+    continue the old model under the new config's name. Fields the checkpoint lacks (added to
+    the library since) count as their `defaults`. Runs saved before checkpoints recorded
     their config cannot be checked."""
     try:
         saved = json.loads((Path(run_dir) / STATE_NAME).read_text()).get("model_config")
     except (OSError, ValueError):
         return  # no checkpoint (a fresh run); a corrupt one is reported by load_training_state
-    if saved is None or model_config is None or saved == model_config:
+    if saved is None or model_config is None:
+        return
+    saved = {**(defaults or {}), **saved}
+    if saved == model_config:
         return
     diff = {k: (saved.get(k), model_config.get(k)) for k in sorted(set(saved) | set(model_config))
             if saved.get(k) != model_config.get(k)}
