@@ -73,7 +73,7 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     step, history, accum, wall = 0, [], {}, 0.0
     model_config = trained_config(policy)
     if run_dir is not None and resume:
-        check_same_config(run_dir, model_config, trained_config(type(policy.config)()))  # before weights load
+        check_same_config(run_dir, model_config, default_config(policy))  # before the weights are overwritten
     meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
     if meta is not None:
         step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
@@ -224,6 +224,13 @@ def trained_config(policy) -> dict | None:
     if config is None or not hasattr(config, "to_dict"):
         return None
     return {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in ACTING_FIELDS}
+
+
+def default_config(policy) -> dict | None:
+    """`trained_config` of a fresh config of the policy's class: what fields missing from an
+    older checkpoint stood for."""
+    config = getattr(policy, "config", None)
+    return trained_config(type(config)()) if config is not None and hasattr(config, "to_dict") else None
 
 
 def check_same_config(run_dir: Path, model_config: dict | None, defaults: dict | None = None) -> None:
