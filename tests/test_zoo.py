@@ -201,6 +201,16 @@ def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tm
     assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"
 
 
+def test_train_zoo_cli_defaults_to_the_domains_zoo_budget(zoo, tmp_path, monkeypatch):
+    import maskdp_zoo.zoo.train as zoo_train
+
+    monkeypatch.setitem(zoo_train.ZOO_STEPS, "cheetah", 7)  # the real budget is tens of thousands of steps
+    argv = ["train-zoo", "--domain", "cheetah", "--model", "goal-mlp", "--scale", "tiny", "--batch-size", "8",
+            "--episodes", "1", "--run-root", str(tmp_path / "r"), "--export-root", str(tmp_path / "x")]
+    assert cli(argv) == 0
+    assert json.loads((tmp_path / "x" / "goal-mlp-cheetah" / "training.json").read_text())["steps"] == 7
+
+
 def test_train_zoo_set_trains_a_variant_apart_from_the_zoo(zoo, tmp_path):
     argv = ["train-zoo", "--domain", "cheetah", "--model", "maskdp", "--scale", "tiny", "--steps", "10",
             "--batch-size", "8", "--episodes", "1", "--set", '{"loss": "masked"}']

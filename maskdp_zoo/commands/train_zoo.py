@@ -4,7 +4,7 @@ Builds the near-expert datasets first if they are missing, trains with the same 
 batch for every model (resumable from runs/zoo/<name>), and exports fp16 checkpoints with a
 model card to checkpoints/<model>-<domain>. Examples:
 
-  maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale
+  maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale, 80k steps
   maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 40000
   maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
   maskdp-zoo train-zoo --domain walker --model maskdp --set '{"loss": "masked"}' \
@@ -35,7 +35,9 @@ def add_arguments(p):
     p.add_argument("--domain", required=True, choices=list(TASKS))
     p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
     p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
-    p.add_argument("--steps", type=int, default=40_000, help="training steps (default: 40000, the zoo's budget)")
+    p.add_argument("--steps", type=int, default=None,
+                   help="training steps (default: the zoo's budget for the domain, 80000 for walker and "
+                        "40000 for cheetah and quadruped)")
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
@@ -58,7 +60,7 @@ def run(args) -> int:
     import torch
 
     from maskdp_zoo.commands.common import parse_overrides
-    from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
+    from maskdp_zoo.zoo.train import ZOO_STEPS, train_zoo_model, zoo_name
 
     fields = parse_overrides(args.set)
     if fields and len(args.model) != 1:
@@ -71,7 +73,8 @@ def run(args) -> int:
         torch.set_num_threads(args.threads)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     for model_type in args.model:
-        out = train_zoo_model(model_type, args.domain, args.steps, args.batch_size, args.lr, seed=args.seed,
+        steps = ZOO_STEPS[args.domain] if args.steps is None else args.steps
+        out = train_zoo_model(model_type, args.domain, steps, args.batch_size, args.lr, seed=args.seed,
                               scale=args.scale, data_root=args.data_root, episodes=args.episodes,
                               run_root=args.run_root, device=device, snapshot_at=args.snapshot_at,
                               export_root=None if args.export_root is None else

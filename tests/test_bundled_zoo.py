@@ -1,0 +1,22 @@
+"""The bundled zoo keeps its promise of equal compute: every model of a domain was trained
+with the same recipe, the one `maskdp-zoo train-zoo` uses by default for that domain."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from envs.tasks import TASKS
+from maskdp_zoo.hub import bundled_dir
+from maskdp_zoo.zoo.train import MODEL_TYPES, ZOO_STEPS, zoo_name
+
+
+@pytest.mark.parametrize("domain", list(TASKS))
+def test_every_model_of_a_domain_has_the_domains_zoo_recipe(domain):
+    recipes = {}
+    for model_type in MODEL_TYPES:
+        training = json.loads((bundled_dir() / zoo_name(model_type, domain) / "training.json").read_text())
+        recipes[model_type] = {k: training[k] for k in ("steps", "batch_size", "lr", "seed", "scale")}
+    assert all(r == recipes["maskdp"] for r in recipes.values()), recipes
+    assert recipes["maskdp"]["steps"] == ZOO_STEPS[domain], (recipes["maskdp"], ZOO_STEPS[domain])
+    assert recipes["maskdp"]["scale"] == "zoo"
