@@ -2,8 +2,8 @@
 
 `preset(model_type, name)` gives the two named scales:
 - ``"zoo"``: sized for 2 CPU cores: width 64, 3 attention layers, 150-210k parameters per
-  model; the zoo's 40k steps at batch 64 take 60-120 min on one core (MaskDP and GPT
-  slowest, Goal-MLP minutes);
+  model; 40k steps at batch 64 take 60-120 min on one core (MaskDP and GPT slowest,
+  Goal-MLP minutes), and the zoo trains 40k or 80k per domain (`zoo.train.ZOO_STEPS`);
 - ``"paper"``: the NeurIPS 2022 sizes (width 256, context 64, 3+2 / 5 layers, 4 heads),
   with `TrainConfig` batch 384 and 400k steps, for people with GPUs.
 """
