@@ -14,6 +14,7 @@ entries 20 .. 39 instead: a slice the zoo's acting fields were not chosen on (he
 Each cell is also printed by `maskdp-zoo eval --model <model>-<domain> --task <task> --kind
 <kind> --seeds ... --limit ... --start ... --set '<fields>'`.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,25 +24,29 @@ import warnings
 
 import torch
 
-from envs.tasks import TASKS
+from maskdp_envs.tasks import TASKS
 from maskdp_zoo import evaluate, from_pretrained
 
 ZOO = {}  # the bundled config's own acting fields
 SETTINGS = {
-    "goal": [("maskdp", {"goal_slack": 0, "query_window": "plan", "goal_history": 0}),  # the official query
-             ("maskdp", {"query_window": "plan"}),
-             ("maskdp", {"goal_history": 0}),
-             ("maskdp", {"goal_history": 8}),
-             ("maskdp", {"goal_slack": 0}),
-             ("maskdp", ZOO)],
-    "multigoal": [("maskdp", {"long_queries": "interpolate"}),
-                  ("maskdp", {"multigoal_slack": 0}),
-                  ("maskdp", {"goal_history": 0}),
-                  ("maskdp", ZOO),
-                  ("goal-mlp", {"multigoal_slack": 0}),
-                  ("goal-mlp", ZOO),
-                  ("goal-gpt", {"multigoal_slack": 0}),
-                  ("goal-gpt", ZOO)],
+    "goal": [
+        ("maskdp", {"goal_slack": 0, "query_window": "plan", "goal_history": 0}),  # the official query
+        ("maskdp", {"query_window": "plan"}),
+        ("maskdp", {"goal_history": 0}),
+        ("maskdp", {"goal_history": 8}),
+        ("maskdp", {"goal_slack": 0}),
+        ("maskdp", ZOO),
+    ],
+    "multigoal": [
+        ("maskdp", {"long_queries": "interpolate"}),
+        ("maskdp", {"multigoal_slack": 0}),
+        ("maskdp", {"goal_history": 0}),
+        ("maskdp", ZOO),
+        ("goal-mlp", {"multigoal_slack": 0}),
+        ("goal-mlp", ZOO),
+        ("goal-gpt", {"multigoal_slack": 0}),
+        ("goal-gpt", ZOO),
+    ],
 }
 
 
@@ -58,8 +63,11 @@ def main():
     logging.getLogger("absl").setLevel(logging.ERROR)  # dm-control's deprecation notes, once per env
     for kind in args.kind:
         tasks = [f"{d}-{t}" for d in args.domain for t in TASKS[d]]
-        print(f"\n{kind} reaching, suite seeds {args.seeds}, entries {args.start} to {args.start + args.limit - 1}: mean min-L2 distance "
-              "(ratio to the same model with the zoo's acting fields)\n")
+        print(
+            f"\n{kind} reaching, suite seeds {args.seeds}, entries {args.start} to {args.start + args.limit - 1}: "
+            "mean min-L2 distance "
+            "(ratio to the same model with the zoo's acting fields)\n"
+        )
         print("| model | `--set` | " + " | ".join(tasks) + " |")
         print("|---|---|" + "---|" * len(tasks))
         zoo = {}
@@ -69,16 +77,26 @@ def main():
             for domain in args.domain:
                 policy = from_pretrained(f"{model}-{domain}", **fields)
                 for t in TASKS[domain]:
-                    r = evaluate(policy, f"{domain}-{t}", kind, seeds=args.seeds, limit=args.limit, progress=False,
-                                 start=args.start)
+                    r = evaluate(
+                        policy,
+                        f"{domain}-{t}",
+                        kind,
+                        seeds=args.seeds,
+                        limit=args.limit,
+                        progress=False,
+                        start=args.start,
+                    )
                     cells[f"{domain}-{t}"] = float(r["summary"]["distance"]["mean"])
             if fields is ZOO:
                 zoo[model] = cells
             rows.append((model, fields, cells))
         for model, fields, cells in rows:
             label = "(the zoo's)" if fields is ZOO else f"`{json.dumps(fields)}`"
-            print(f"| {model} | {label} | " + " | ".join(
-                f"{cells[t]:.2f} ({cells[t] / zoo[model][t]:.2f})" for t in tasks) + " |")
+            print(
+                f"| {model} | {label} | "
+                + " | ".join(f"{cells[t]:.2f} ({cells[t] / zoo[model][t]:.2f})" for t in tasks)
+                + " |"
+            )
 
 
 if __name__ == "__main__":

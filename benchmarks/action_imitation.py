@@ -25,6 +25,7 @@ MaskDP is the zoo preset (2 encoder + 1 decoder layers) at width 64; Goal-MLP is
 Prints mean squared errors, the policy's variance (the error of a constant guess) and the
 ratio MaskDP / Goal-MLP on the goal query.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -106,10 +107,16 @@ def main():
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--maskdp-config", default="{}", help="JSON of MaskDP config fields, e.g. '{\"width\": 128}'")
-    p.add_argument("--seed", type=int, default=0, help="initialisation and training seed (the evaluation windows stay fixed)")
-    p.add_argument("--pretrained", default=None, metavar="NAME",
-                   help="instead of training, score a bundled walker MaskDP (e.g. maskdp-walker) on the expert "
-                        "windows, with 19-step queries and with queries padded to its context")
+    p.add_argument(
+        "--seed", type=int, default=0, help="initialisation and training seed (the evaluation windows stay fixed)"
+    )
+    p.add_argument(
+        "--pretrained",
+        default=None,
+        metavar="NAME",
+        help="instead of training, score a bundled walker MaskDP (e.g. maskdp-walker) on the expert "
+        "windows, with 19-step queries and with queries padded to its context",
+    )
     args = p.parse_args()
     torch.set_num_threads(1)
     if args.pretrained:
@@ -117,8 +124,12 @@ def main():
         return
     tmp = tempfile.mkdtemp()
     train, evals = feedback_data(tmp) if args.data == "feedback" else expert_data()
-    maskdp_fields = {"width": 64, "context": 24 if args.data == "feedback" else 32, "heads": 4,
-                     **json.loads(args.maskdp_config)}
+    maskdp_fields = {
+        "width": 64,
+        "context": 24 if args.data == "feedback" else 32,
+        "heads": 4,
+        **json.loads(args.maskdp_config),
+    }
     torch.manual_seed(args.seed)
     maskdp = MaskDP(preset("maskdp", "zoo", **WALKER, **maskdp_fields))
     torch.manual_seed(args.seed)
@@ -129,23 +140,46 @@ def main():
             t0 = time.perf_counter()
             with warnings.catch_warnings():  # a longer budget resumes the same run: "changed arguments"
                 warnings.simplefilter("ignore")
-                model.fit(train, steps=steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed, progress=False,
-                          run_dir=f"{tmp}/runs/{name}", checkpoint_every=10 ** 9)
+                model.fit(
+                    train,
+                    steps=steps,
+                    batch_size=args.batch_size,
+                    lr=args.lr,
+                    seed=args.seed,
+                    progress=False,
+                    run_dir=f"{tmp}/runs/{name}",
+                    checkpoint_every=10**9,
+                )
             seconds[name] += time.perf_counter() - t0
         row = {"steps": steps}
         for task, S, A, target in evals:
             with torch.no_grad():
-                g = goal_mlp.model(goal_mlp.normalize(torch.tensor(S[:, 0])),
-                                   goal_mlp.normalize(torch.tensor(S[:, GOAL_STEP]))).numpy()
+                g = goal_mlp.model(
+                    goal_mlp.normalize(torch.tensor(S[:, 0])), goal_mlp.normalize(torch.tensor(S[:, GOAL_STEP]))
+                ).numpy()
             m_goal = mse(maskdp_first_action(maskdp, S, A, [0, GOAL_STEP]), target)
-            row[task] = {"maskdp_goal": m_goal, "goal_mlp_goal": mse(g, target),
-                         "maskdp_all_states": mse(maskdp_first_action(maskdp, S, A, list(range(WINDOW))), target),
-                         "policy_variance": round(float(target.var(0).mean()), 4),
-                         "ratio_maskdp_over_goal_mlp": round(m_goal / max(mse(g, target), 1e-8), 2)}
+            row[task] = {
+                "maskdp_goal": m_goal,
+                "goal_mlp_goal": mse(g, target),
+                "maskdp_all_states": mse(maskdp_first_action(maskdp, S, A, list(range(WINDOW))), target),
+                "policy_variance": round(float(target.var(0).mean()), 4),
+                "ratio_maskdp_over_goal_mlp": round(m_goal / max(mse(g, target), 1e-8), 2),
+            }
         rows.append(row)
-    print(json.dumps({"data": args.data, "lr": args.lr, "batch_size": args.batch_size, "seed": args.seed,
-                      "maskdp_config": maskdp_fields, "train_seconds": {k: round(v, 1) for k, v in seconds.items()},
-                      "rows": rows}, indent=2))
+    print(
+        json.dumps(
+            {
+                "data": args.data,
+                "lr": args.lr,
+                "batch_size": args.batch_size,
+                "seed": args.seed,
+                "maskdp_config": maskdp_fields,
+                "train_seconds": {k: round(v, 1) for k, v in seconds.items()},
+                "rows": rows,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ Prints steps/s of (a) bare dm-control `env.step` with uniform actions, (b) our
 expert if present, else random) writing ExoRL files, and the ratios (b)/(a) and (c)/(a).
 Absolute numbers on shared machines are noise; the ratios are the result.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -19,7 +20,7 @@ import torch
 
 
 def raw_rate(domain, task, steps):
-    from envs.tasks import load_dm_env
+    from maskdp_envs.tasks import load_dm_env
 
     env = load_dm_env(domain, task, seed=0)
     spec = env.action_spec()
@@ -34,7 +35,7 @@ def raw_rate(domain, task, steps):
 
 
 def env_rate(domain, task, steps):
-    from envs.base import DMControlEnv
+    from maskdp_envs.base import DMControlEnv
 
     env = DMControlEnv(domain, task)
     rng = np.random.default_rng(0)
@@ -72,14 +73,23 @@ def main():
     args = p.parse_args()
     torch.set_num_threads(1)
     domain, _, task = args.task.partition("-")
-    expert = args.expert or (str(bundled_dir() / f"td3-{args.task}")
-                             if (bundled_dir() / f"td3-{args.task}" / "config.json").exists() else None)
+    expert = args.expert or (
+        str(bundled_dir() / f"td3-{args.task}")
+        if (bundled_dir() / f"td3-{args.task}" / "config.json").exists()
+        else None
+    )
     raw = raw_rate(domain, task, args.steps)
     ours = env_rate(domain, task, args.steps)
     col = collect_rate(domain, task, max(1, args.steps // 1000), expert)
-    out = {"task": args.task, "raw_dm_control_steps_per_s": round(raw), "env_steps_per_s": round(ours),
-           "collect_steps_per_s": round(col), "collect_policy": expert or "random",
-           "env_over_raw": round(ours / raw, 3), "collect_over_raw": round(col / raw, 3)}
+    out = {
+        "task": args.task,
+        "raw_dm_control_steps_per_s": round(raw),
+        "env_steps_per_s": round(ours),
+        "collect_steps_per_s": round(col),
+        "collect_policy": expert or "random",
+        "env_over_raw": round(ours / raw, 3),
+        "collect_over_raw": round(col / raw, 3),
+    }
     print(json.dumps(out, indent=2))
 
 

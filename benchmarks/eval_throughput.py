@@ -7,6 +7,7 @@ Without a bundled model it uses an untrained zoo-size MaskDP (speed does not dep
 weights); without a bundled suite it builds one from two random-policy episodes. Prints env
 steps per second for both and the ratio batched / single.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -17,9 +18,9 @@ import time
 import gymnasium as gym
 import torch
 
-import envs
+import maskdp_envs
 import maskdp_zoo
-from envs.suite import bundled_suites, generate_goal_suite, suite_name
+from maskdp_envs.suite import bundled_suites, generate_goal_suite, suite_name
 from maskdp_zoo import MaskDP, preset
 from maskdp_zoo.data import collect, read_episodes
 from maskdp_zoo.evaluation import run_sequential, run_suite
@@ -45,7 +46,7 @@ def main():
     try:
         policy, source = maskdp_zoo.from_pretrained(args.model), args.model
     except ValueError:  # no bundled model yet
-        spec = envs.task_spec(domain, task)
+        spec = maskdp_envs.task_spec(domain, task)
         policy = MaskDP(preset("maskdp", "zoo", obs_dim=spec.obs_dim, action_dim=spec.action_dim, domain=domain))
         source = "untrained zoo-size MaskDP"
     tmp = tempfile.TemporaryDirectory()
@@ -59,11 +60,22 @@ def main():
     t0 = time.perf_counter()
     run_suite(policy, domain, task, "goal", suite=suite, num_envs=args.num_envs, limit=args.entries, progress=False)
     batched_s = time.perf_counter() - t0
-    print(json.dumps({"policy": source, "task": args.task, "entries": args.entries, "env_steps": steps,
-                      "num_envs": args.num_envs, "threads": args.threads,
-                      "single_env_steps_per_s": round(steps / single_s, 1),
-                      "batched_env_steps_per_s": round(steps / batched_s, 1),
-                      "ratio_batched_over_single": round(single_s / batched_s, 3)}, indent=2))
+    print(
+        json.dumps(
+            {
+                "policy": source,
+                "task": args.task,
+                "entries": args.entries,
+                "env_steps": steps,
+                "num_envs": args.num_envs,
+                "threads": args.threads,
+                "single_env_steps_per_s": round(steps / single_s, 1),
+                "batched_env_steps_per_s": round(steps / batched_s, 1),
+                "ratio_batched_over_single": round(single_s / batched_s, 3),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ acting fields (e.g. goal_slack), so every step is scored the way the bundled mod
 Prints, per model and step, the mean min-L2 distance over the domain's tasks (lower is better)
 and, per step where all models have a policy, the ratio MaskDP / best baseline.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,15 +23,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from envs.tasks import TASKS
+from maskdp_envs.tasks import TASKS
 from maskdp_zoo import evaluate, from_pretrained
 from maskdp_zoo.models.configs import ACTING_FIELDS, preset
 
 
 def checkpoints_along(run_dir: Path) -> dict[int, Path]:
     """{step: policy dir} of a run's snapshots (`fit` also keeps one at the run's last step)."""
-    return {int(m.group(1)): d for d in sorted((run_dir / "snapshots").glob("step-*"))
-            if (m := re.fullmatch(r"step-(\d+)", d.name))}
+    return {
+        int(m.group(1)): d
+        for d in sorted((run_dir / "snapshots").glob("step-*"))
+        if (m := re.fullmatch(r"step-(\d+)", d.name))
+    }
 
 
 def main():
@@ -54,14 +58,24 @@ def main():
             continue
         for step, path in runs.items():
             policy = from_pretrained(path, **(acting if model == "maskdp" else {}))
-            per_task = [evaluate(policy, t, args.kind, seeds=args.seeds, limit=args.limit, progress=False)
-                        ["summary"]["distance"]["mean"] for t in tasks]
+            per_task = [
+                evaluate(policy, t, args.kind, seeds=args.seeds, limit=args.limit, progress=False)["summary"][
+                    "distance"
+                ]["mean"]
+                for t in tasks
+            ]
             table.setdefault(model, {})[step] = float(np.mean(per_task))
-            print(f"{model}-{args.domain} step {step}: " + ", ".join(f"{t} {d:.2f}" for t, d in zip(tasks, per_task))
-                  + f"; mean {np.mean(per_task):.2f}", flush=True)
+            print(
+                f"{model}-{args.domain} step {step}: "
+                + ", ".join(f"{t} {d:.2f}" for t, d in zip(tasks, per_task))
+                + f"; mean {np.mean(per_task):.2f}",
+                flush=True,
+            )
     steps = sorted({s for v in table.values() for s in v})
-    print(f"\n{args.kind} reaching, mean min-L2 distance over {', '.join(tasks)} (suite seeds {args.seeds}, "
-          f"first {args.limit} entries; lower is better)\n")
+    print(
+        f"\n{args.kind} reaching, mean min-L2 distance over {', '.join(tasks)} (suite seeds {args.seeds}, "
+        f"first {args.limit} entries; lower is better)\n"
+    )
     print("| step | " + " | ".join(table) + " | MaskDP / best baseline |")
     print("|---" * (len(table) + 2) + "|")
     for s in steps:

@@ -10,6 +10,7 @@ reference measured in the same run.
   the naive way of serving 32 envs (32 single-env calls); ratio = naive / batched.
 Absolute times on shared machines are noise; read the ratios.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,8 +57,11 @@ def timed(fn, repeats):
 def pretrain_rate(policy, batch, repeats):
     T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
     rng = np.random.default_rng(0)
-    b = {"states": torch.randn(batch, T, D), "actions": torch.rand(batch, T, A) * 2 - 1,
-         "visible": policy.model.random_masking(batch, T, rng)}
+    b = {
+        "states": torch.randn(batch, T, D),
+        "actions": torch.rand(batch, T, A) * 2 - 1,
+        "visible": policy.model.random_masking(batch, T, rng),
+    }
     opt = torch.optim.Adam(policy.parameters(), lr=1e-4)
 
     def step():
@@ -65,15 +69,18 @@ def pretrain_rate(policy, batch, repeats):
         opt.zero_grad()
         loss.backward()
         opt.step()
+
     return batch / timed(step, repeats)
 
 
 def goal_obs(n, D, budget=20, seed=0):
     rng = np.random.default_rng(seed)
-    return {"observation": rng.normal(size=(n, D)).astype(np.float32),
-            "achieved_goal": rng.normal(size=(n, D)).astype(np.float32),
-            "desired_goal": rng.normal(size=(n, D)).astype(np.float32),
-            "time_left": np.full((n, 1), budget, np.float32)}
+    return {
+        "observation": rng.normal(size=(n, D)).astype(np.float32),
+        "achieved_goal": rng.normal(size=(n, D)).astype(np.float32),
+        "desired_goal": rng.normal(size=(n, D)).astype(np.float32),
+        "time_left": np.full((n, 1), budget, np.float32),
+    }
 
 
 def main():
@@ -107,18 +114,25 @@ def main():
         for i in range(32):
             policy.reset()
             policy.act({k: v[i] for k, v in many.items()})
+
     lat1, lat32 = timed(act1, args.repeats), timed(act32, args.repeats)
     loop = timed(loop32, max(2, args.repeats // 4))
     with attention(naive_attention):
         lat1_naive = timed(act1, args.repeats)
     out = {
-        "preset": args.preset, "threads": args.threads, "width": policy.config.width, "context": policy.config.context,
+        "preset": args.preset,
+        "threads": args.threads,
+        "width": policy.config.width,
+        "context": policy.config.context,
         "pretrain_batch": args.batch,
-        "pretrain_sequences_per_s": round(fused, 1), "pretrain_sequences_per_s_naive_attention": round(naive, 1),
+        "pretrain_sequences_per_s": round(fused, 1),
+        "pretrain_sequences_per_s_naive_attention": round(naive, 1),
         "pretrain_ratio_fused_over_naive": round(fused / naive, 3),
-        "decision_ms_batch1": round(lat1 * 1e3, 2), "decision_ms_batch1_naive_attention": round(lat1_naive * 1e3, 2),
+        "decision_ms_batch1": round(lat1 * 1e3, 2),
+        "decision_ms_batch1_naive_attention": round(lat1_naive * 1e3, 2),
         "decision_ratio_batch1_naive_over_fused": round(lat1_naive / lat1, 3),
-        "decision_ms_batch32": round(lat32 * 1e3, 2), "decision_ms_32_single_calls": round(loop * 1e3, 2),
+        "decision_ms_batch32": round(lat32 * 1e3, 2),
+        "decision_ms_32_single_calls": round(loop * 1e3, 2),
         "decision_ratio_32_single_over_batched": round(loop / lat32, 3),
     }
     print(json.dumps(out, indent=2))

@@ -1,6 +1,6 @@
 """Gymnasium environments for MaskDP over dm-control.
 
-Importing this package registers, for each of the seven tasks (see `envs.tasks.TASKS`):
+Importing this package registers, for each of the seven tasks (see `maskdp_envs.tasks.TASKS`):
 
 - ``maskdp/<domain>-<task>-v0``: the task itself (flat float32 observation in dm-control spec order);
 - ``maskdp/<domain>-<task>-goal-v0``: single-goal reaching from a suite;
@@ -9,13 +9,14 @@ Importing this package registers, for each of the seven tasks (see `envs.tasks.T
 
 This package imports nothing from `maskdp_zoo`.
 """
+
 import os
 
 # Headless rendering by default; a user's own choice wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from envs.registration import env_ids, register_all  # noqa: E402
-from envs.tasks import TASKS, all_tasks, task_spec  # noqa: E402
+from maskdp_envs.registration import env_ids, register_all  # noqa: E402
+from maskdp_envs.tasks import TASKS, all_tasks, task_spec  # noqa: E402
 
 register_all()
 

@@ -4,6 +4,7 @@ The observation is one float32 vector in dm-control's own spec order (the order 
 `flat_observation=True`, which ExoRL and MaskDP data use), not gymnasium's sorted-Dict
 order.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -12,7 +13,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.tasks import load_dm_env, task_spec
+from maskdp_envs.tasks import load_dm_env, task_spec
 
 RESET_OPTIONS = ("physics",)
 
@@ -55,8 +56,15 @@ class DMControlEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
 
-    def __init__(self, domain: str, task: str, render_mode: str | None = None,
-                 render_width: int = 320, render_height: int = 240, camera_id: int = 0):
+    def __init__(
+        self,
+        domain: str,
+        task: str,
+        render_mode: str | None = None,
+        render_width: int = 320,
+        render_height: int = 240,
+        camera_id: int = 0,
+    ):
         from shimmy.dm_control_compatibility import DmControlCompatibilityV0
 
         self.spec_info = task_spec(domain, task)
@@ -64,8 +72,10 @@ class DMControlEnv(gym.Env):
             raise ValueError(f"render_mode {render_mode!r} is not supported; expected None or 'rgb_array'")
         self._dm = load_dm_env(domain, task)
         self._shimmy = DmControlCompatibilityV0(
-            self._dm, render_mode=render_mode,
-            render_kwargs={"width": render_width, "height": render_height, "camera_id": camera_id})
+            self._dm,
+            render_mode=render_mode,
+            render_kwargs={"width": render_width, "height": render_height, "camera_id": camera_id},
+        )
         self._keys = list(self._dm.observation_spec().keys())  # dm-control spec order
         self.render_mode = render_mode
         # shimmy writes control_timestep*1000 here; the right figure is steps per second.
@@ -94,8 +104,9 @@ class DMControlEnv(gym.Env):
 
     def set_physics_state(self, state) -> np.ndarray:
         """Restore a stored physics state; returns the observation the simulator gives there."""
-        state = check_array("physics state", state, (self.spec_info.physics_dim,),
-                            f" for {self.spec_info.name} (qpos, qvel, act)")
+        state = check_array(
+            "physics state", state, (self.spec_info.physics_dim,), f" for {self.spec_info.name} (qpos, qvel, act)"
+        )
         physics = self._dm.physics
         with physics.reset_context():
             physics.set_state(state)
@@ -120,8 +131,13 @@ class DMControlEnv(gym.Env):
     def step(self, action):
         action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
         obs, reward, terminated, truncated, info = self._shimmy.step(np.clip(action, -1.0, 1.0))
-        return (self._flatten(obs), float(reward), bool(terminated), bool(truncated),
-                self._info(info.get("timestep.discount", 1.0)))
+        return (
+            self._flatten(obs),
+            float(reward),
+            bool(terminated),
+            bool(truncated),
+            self._info(info.get("timestep.discount", 1.0)),
+        )
 
     def render(self):
         if self.render_mode is None:

@@ -3,13 +3,14 @@
 The metric is the paper's: the L2 distance between the full flat observation and the goal,
 minimised over the states reached within the budget (steps 1..budget). Lower is better.
 """
+
 from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
 
-from envs.base import check_array
-from envs.suite_env import SuiteEnv, l2
+from maskdp_envs.base import check_array
+from maskdp_envs.suite_env import SuiteEnv, l2
 
 
 class GoalReachingEnv(SuiteEnv):
@@ -32,33 +33,52 @@ class GoalReachingEnv(SuiteEnv):
     kind = "goal"
     explicit_keys = ("goal", "budget")
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
-                 **render_kwargs):
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
         super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         d = self.spec_info.obs_dim
         box = spaces.Box(-np.inf, np.inf, (d,), np.float32)
         self.max_budget = int(max(self.suite.arrays["budget"].max(), 1))
-        self.observation_space = spaces.Dict({
-            "observation": box, "achieved_goal": box, "desired_goal": box,
-            "time_left": spaces.Box(0.0, np.inf, (1,), np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "observation": box,
+                "achieved_goal": box,
+                "desired_goal": box,
+                "time_left": spaces.Box(0.0, np.inf, (1,), np.float32),
+            }
+        )
 
     def _explicit_entry(self, options):
-        goal = check_array("goal", options["goal"], (self.spec_info.obs_dim,), f" (a flat observation of {self.spec_info.name})")
-        return {"start_physics": options["physics"], "goal_obs": goal.astype(np.float32),
-                "budget": self._check_budget("budget", options["budget"]), "goal_physics": None}
+        goal = check_array(
+            "goal", options["goal"], (self.spec_info.obs_dim,), f" (a flat observation of {self.spec_info.name})"
+        )
+        return {
+            "start_physics": options["physics"],
+            "goal_obs": goal.astype(np.float32),
+            "budget": self._check_budget("budget", options["budget"]),
+            "goal_physics": None,
+        }
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         return -l2(achieved_goal, desired_goal)
 
     def _obs(self, obs):
-        return {"observation": obs, "achieved_goal": obs.copy(), "desired_goal": self._goal.copy(),
-                "time_left": np.array([self._budget - self._t], np.float32)}
+        return {
+            "observation": obs,
+            "achieved_goal": obs.copy(),
+            "desired_goal": self._goal.copy(),
+            "time_left": np.array([self._budget - self._t], np.float32),
+        }
 
     def _info(self, dist):
-        return {"distance": float(dist), "min_distance": float(self._min), "time_left": self._budget - self._t,
-                "step": self._t, "index": self._index, "budget": self._budget,
-                "physics": self.task_env.get_physics_state()}
+        return {
+            "distance": float(dist),
+            "min_distance": float(self._min),
+            "time_left": self._budget - self._t,
+            "step": self._t,
+            "index": self._index,
+            "budget": self._budget,
+            "physics": self.task_env.get_physics_state(),
+        }
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)

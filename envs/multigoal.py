@@ -5,13 +5,14 @@ states counted for goal k are those at steps deadline[k-1]+1 .. deadline[k] (ste
 for the first), and its score is the minimum L2 distance over them. The episode truncates at
 the last deadline.
 """
+
 from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
 
-from envs.base import check_array
-from envs.suite_env import SuiteEnv, l2
+from maskdp_envs.base import check_array
+from maskdp_envs.suite_env import SuiteEnv, l2
 
 
 class MultiGoalEnv(SuiteEnv):
@@ -34,17 +35,20 @@ class MultiGoalEnv(SuiteEnv):
     kind = "multigoal"
     explicit_keys = ("goals", "budgets")
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
-                 **render_kwargs):
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
         super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         d = self.spec_info.obs_dim
         self.num_goals = int(self.suite.arrays["goal_obs"].shape[1])
         box = spaces.Box(-np.inf, np.inf, (d,), np.float32)
-        self.observation_space = spaces.Dict({
-            "observation": box, "achieved_goal": box, "desired_goal": box,
-            "goals": spaces.Box(-np.inf, np.inf, (self.num_goals, d), np.float32),
-            "time_left": spaces.Box(0.0, np.inf, (self.num_goals,), np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "observation": box,
+                "achieved_goal": box,
+                "desired_goal": box,
+                "goals": spaces.Box(-np.inf, np.inf, (self.num_goals, d), np.float32),
+                "time_left": spaces.Box(0.0, np.inf, (self.num_goals,), np.float32),
+            }
+        )
 
     def _explicit_entry(self, options):
         k, d = self.num_goals, self.spec_info.obs_dim
@@ -52,8 +56,12 @@ class MultiGoalEnv(SuiteEnv):
         budgets = self._check_budget("budgets", options["budgets"], (k,))
         if np.any(np.diff(budgets) <= 0):
             raise ValueError(f"reset option 'budgets' must be strictly increasing deadlines; got {budgets.tolist()}")
-        return {"start_physics": options["physics"], "goal_obs": goals.astype(np.float32), "budget": budgets,
-                "goal_physics": None}
+        return {
+            "start_physics": options["physics"],
+            "goal_obs": goals.astype(np.float32),
+            "budget": budgets,
+            "goal_physics": None,
+        }
 
     def compute_reward(self, achieved_goal, desired_goal, info=None):
         return -l2(achieved_goal, desired_goal)
@@ -63,14 +71,24 @@ class MultiGoalEnv(SuiteEnv):
         return int(min(np.searchsorted(self._deadlines, self._t + 1), self.num_goals - 1))
 
     def _obs(self, obs):
-        return {"observation": obs, "achieved_goal": obs.copy(), "desired_goal": self._goals[self._current()].copy(),
-                "goals": self._goals.copy(),
-                "time_left": np.maximum(self._deadlines - self._t, 0).astype(np.float32)}
+        return {
+            "observation": obs,
+            "achieved_goal": obs.copy(),
+            "desired_goal": self._goals[self._current()].copy(),
+            "goals": self._goals.copy(),
+            "time_left": np.maximum(self._deadlines - self._t, 0).astype(np.float32),
+        }
 
     def _info(self, dist, goal_index):
-        info = {"distance": float(dist), "goal_index": goal_index, "min_distances": self._mins.copy(),
-                "step": self._t, "index": self._index, "budgets": self._deadlines.copy(),
-                "physics": self.task_env.get_physics_state()}
+        info = {
+            "distance": float(dist),
+            "goal_index": goal_index,
+            "min_distances": self._mins.copy(),
+            "step": self._t,
+            "index": self._index,
+            "budgets": self._deadlines.copy(),
+            "physics": self.task_env.get_physics_state(),
+        }
         if self._t >= self._deadlines[-1]:
             info["mean_min_distance"] = float(self._mins.mean())
         return info

@@ -4,13 +4,14 @@ The episode starts from a stored state; the observation carries the C state-acti
 that preceded it in a held-out episode. The reward is the task's own; the episode truncates
 after `horizon` steps (the paper scores 20, 40 and 60).
 """
+
 from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
 
-from envs.base import check_array
-from envs.suite_env import SuiteEnv
+from maskdp_envs.base import check_array
+from maskdp_envs.suite_env import SuiteEnv
 
 
 class PromptEnv(SuiteEnv):
@@ -32,20 +33,30 @@ class PromptEnv(SuiteEnv):
     kind = "prompt"
     explicit_keys = ("prompt_observations", "prompt_actions")
 
-    def __init__(self, domain: str, task: str, suite=None, horizon: int = 60, render_mode: str | None = None,
-                 order=None, **render_kwargs):
+    def __init__(
+        self,
+        domain: str,
+        task: str,
+        suite=None,
+        horizon: int = 60,
+        render_mode: str | None = None,
+        order=None,
+        **render_kwargs,
+    ):
         super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive int (the paper uses 20, 40, 60); got {horizon!r}")
         self.horizon = int(horizon)
         self.context = int(self.suite.arrays["prompt_obs"].shape[1])
         d, a = self.spec_info.obs_dim, self.spec_info.action_dim
-        self.observation_space = spaces.Dict({
-            "observation": spaces.Box(-np.inf, np.inf, (d,), np.float32),
-            "prompt_observations": spaces.Box(-np.inf, np.inf, (self.context, d), np.float32),
-            "prompt_actions": spaces.Box(-1.0, 1.0, (self.context, a), np.float32),
-            "time_left": spaces.Box(0.0, np.inf, (1,), np.float32),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "observation": spaces.Box(-np.inf, np.inf, (d,), np.float32),
+                "prompt_observations": spaces.Box(-np.inf, np.inf, (self.context, d), np.float32),
+                "prompt_actions": spaces.Box(-1.0, 1.0, (self.context, a), np.float32),
+                "time_left": spaces.Box(0.0, np.inf, (1,), np.float32),
+            }
+        )
 
     def _explicit_entry(self, options):
         c, d, a = self.context, self.spec_info.obs_dim, self.spec_info.action_dim
@@ -53,8 +64,11 @@ class PromptEnv(SuiteEnv):
         pa = check_array("prompt_actions", options["prompt_actions"], (c, a))
         if np.any(np.abs(pa) > 1):
             raise ValueError("reset option 'prompt_actions' must lie in [-1, 1]")
-        return {"start_physics": options["physics"], "prompt_obs": po.astype(np.float32),
-                "prompt_action": pa.astype(np.float32)}
+        return {
+            "start_physics": options["physics"],
+            "prompt_obs": po.astype(np.float32),
+            "prompt_action": pa.astype(np.float32),
+        }
 
     def _reference(self, entry):
         if "reference_return" in entry and self.horizon in self.suite.horizons:
@@ -62,13 +76,21 @@ class PromptEnv(SuiteEnv):
         return None
 
     def _obs(self, obs):
-        return {"observation": obs, "prompt_observations": self._prompt_obs.copy(),
-                "prompt_actions": self._prompt_act.copy(),
-                "time_left": np.array([self.horizon - self._t], np.float32)}
+        return {
+            "observation": obs,
+            "prompt_observations": self._prompt_obs.copy(),
+            "prompt_actions": self._prompt_act.copy(),
+            "time_left": np.array([self.horizon - self._t], np.float32),
+        }
 
     def _info(self):
-        info = {"return": self._return, "step": self._t, "index": self._index, "horizon": self.horizon,
-                "physics": self.task_env.get_physics_state()}
+        info = {
+            "return": self._return,
+            "step": self._t,
+            "index": self._index,
+            "horizon": self.horizon,
+            "physics": self.task_env.get_physics_state(),
+        }
         if self._ref is not None:
             info["reference_return"] = self._ref
         return info

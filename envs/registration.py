@@ -1,15 +1,16 @@
 """Registration of the `maskdp/...` ids with Gymnasium."""
+
 from __future__ import annotations
 
 import gymnasium as gym
 
-from envs.tasks import all_tasks
+from maskdp_envs.tasks import all_tasks
 
 KINDS = {
-    "": "envs.base:DMControlEnv",
-    "-goal": "envs.goal:GoalReachingEnv",
-    "-multigoal": "envs.multigoal:MultiGoalEnv",
-    "-prompt": "envs.prompt:PromptEnv",
+    "": "maskdp_envs.base:DMControlEnv",
+    "-goal": "maskdp_envs.goal:GoalReachingEnv",
+    "-multigoal": "maskdp_envs.multigoal:MultiGoalEnv",
+    "-prompt": "maskdp_envs.prompt:PromptEnv",
 }
 # Step limits are enforced by the envs themselves (truncation), so no TimeLimit wrapper.
 
@@ -23,5 +24,6 @@ def register_all() -> None:
         for kind, entry_point in KINDS.items():
             env_id = f"maskdp/{domain}-{task}{kind}-v0"
             if env_id not in gym.registry:
-                gym.register(env_id, entry_point=entry_point, kwargs={"domain": domain, "task": task},
-                             disable_env_checker=False)
+                gym.register(
+                    env_id, entry_point=entry_point, kwargs={"domain": domain, "task": task}, disable_env_checker=False
+                )

@@ -13,6 +13,7 @@ Index conventions are ExoRL's: `observation[k]` and `physics[k]` are the state a
 (k = 0 is the reset), and `action[k]`, `reward[k]` belong to the step that led into state k.
 Episodes are visited in a fresh random order on every pass, so every held-out episode is used.
 """
+
 from __future__ import annotations
 
 import json
@@ -24,8 +25,9 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from envs.npz import write_npz
-from envs.tasks import task_spec
+from maskdp_envs import stack
+from maskdp_envs.npz import write_npz
+from maskdp_envs.tasks import task_spec
 
 FORMAT_VERSION = 1
 KINDS = ("goal", "multigoal", "prompt")
@@ -34,12 +36,35 @@ BUNDLED_DIR = Path(__file__).parent / "suites"
 # The arrays each kind must hold, with their trailing shapes in terms of
 # D (obs dim), P (physics dim), A (action dim), K (goals), C (prompt length), H (horizons).
 _SCHEMA = {
-    "goal": {"start_physics": "P", "start_obs": "D", "goal_obs": "D", "goal_physics": "P",
-             "offset": "", "budget": "", "episode": "", "start_index": ""},
-    "multigoal": {"start_physics": "P", "start_obs": "D", "goal_obs": "KD", "goal_physics": "KP",
-                  "offset": "K", "budget": "K", "episode": "", "start_index": ""},
-    "prompt": {"start_physics": "P", "start_obs": "D", "prompt_obs": "CD", "prompt_action": "CA",
-               "reference_return": "H", "episode": "", "start_index": ""},
+    "goal": {
+        "start_physics": "P",
+        "start_obs": "D",
+        "goal_obs": "D",
+        "goal_physics": "P",
+        "offset": "",
+        "budget": "",
+        "episode": "",
+        "start_index": "",
+    },
+    "multigoal": {
+        "start_physics": "P",
+        "start_obs": "D",
+        "goal_obs": "KD",
+        "goal_physics": "KP",
+        "offset": "K",
+        "budget": "K",
+        "episode": "",
+        "start_index": "",
+    },
+    "prompt": {
+        "start_physics": "P",
+        "start_obs": "D",
+        "prompt_obs": "CD",
+        "prompt_action": "CA",
+        "reference_return": "H",
+        "episode": "",
+        "start_index": "",
+    },
 }
 
 
@@ -58,7 +83,9 @@ class Suite:
 
     def entry(self, index: int) -> dict[str, np.ndarray]:
         if not 0 <= int(index) < len(self):
-            raise ValueError(f"suite index {index} out of range: this suite has {len(self)} entries (0..{len(self) - 1})")
+            raise ValueError(
+                f"suite index {index} out of range: this suite has {len(self)} entries (0..{len(self) - 1})"
+            )
         return {k: v[int(index)] for k, v in self.arrays.items()}
 
     @property
@@ -73,22 +100,33 @@ class Suite:
         n = len(self.arrays.get("start_obs", ()))
         for key, trailing in _SCHEMA[self.kind].items():
             if key not in self.arrays:
-                raise ValueError(f"{self.kind} suite for {spec.name} lacks array {key!r}; expected keys {sorted(_SCHEMA[self.kind])}")
+                raise ValueError(
+                    f"{self.kind} suite for {spec.name} lacks array {key!r}; expected keys {sorted(_SCHEMA[self.kind])}"
+                )
             arr = self.arrays[key]
             want_rank = 1 + len(trailing)
             if arr.ndim != want_rank or arr.shape[0] != n:
                 raise ValueError(f"suite array {key!r} has shape {arr.shape}; expected {n} entries of rank {want_rank}")
             for axis, sym in enumerate(trailing, start=1):
                 if sym in dims and arr.shape[axis] != dims[sym]:
-                    raise ValueError(f"suite array {key!r} has shape {arr.shape}; dimension {axis} should be "
-                                     f"{dims[sym]} ({sym}) for {spec.name}: is this a suite for another task?")
+                    raise ValueError(
+                        f"suite array {key!r} has shape {arr.shape}; dimension {axis} should be "
+                        f"{dims[sym]} ({sym}) for {spec.name}: is this a suite for another task?"
+                    )
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temporary file in the same folder, then rename)."""
         self.validate()
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        meta = {**self.meta, "kind": self.kind, "domain": self.domain, "task": self.task, "format_version": FORMAT_VERSION}
+        meta = {
+            "stack": stack.current(),
+            **self.meta,
+            "kind": self.kind,
+            "domain": self.domain,
+            "task": self.task,
+            "format_version": FORMAT_VERSION,
+        }
         return write_npz(path, {"meta": np.array(json.dumps(meta, sort_keys=True)), **self.arrays})
 
 
@@ -117,6 +155,7 @@ def load_suite(path: str | os.PathLike) -> Suite:
         raise ValueError(f"{path} has suite format {meta.get('format_version')}; expected {FORMAT_VERSION}")
     suite = Suite(meta.pop("kind"), meta.pop("domain"), meta.pop("task"), data, meta)
     suite.validate()
+    stack.check(meta.get("stack"), f"suite {path.name}")
     return suite
 
 
@@ -131,16 +170,21 @@ def resolve_suite(suite: "str | os.PathLike | Suite | None", domain: str, task: 
             candidate = BUNDLED_DIR / f"{name}.npz"
         if not candidate.exists():
             available = [s for s in bundled_suites() if s.endswith(tuple(f"-{kind}-s{i}" for i in range(10)))]
-            raise ValueError(f"no suite {name!r}: it is neither a file nor a bundled suite. Bundled {kind} suites: "
-                             f"{available or 'none yet'}. Build one with `maskdp-zoo suites` and pass suite=<path>.")
+            raise ValueError(
+                f"no suite {name!r}: it is neither a file nor a bundled suite. Bundled {kind} suites: "
+                f"{available or 'none yet'}. Build one with `maskdp-zoo suites` and pass suite=<path>."
+            )
         loaded = load_suite(candidate)
     if loaded.kind != kind or (loaded.domain, loaded.task) != (domain, task):
-        raise ValueError(f"suite is a {loaded.kind} suite for {loaded.domain}-{loaded.task}; "
-                         f"expected a {kind} suite for {domain}-{task}")
+        raise ValueError(
+            f"suite is a {loaded.kind} suite for {loaded.domain}-{loaded.task}; "
+            f"expected a {kind} suite for {domain}-{task}"
+        )
     return loaded
 
 
 # ----------------------------------------------------------------------------- generation
+
 
 def _episode_order(rng: np.random.Generator, n_episodes: int, n: int) -> np.ndarray:
     passes = -(-n // n_episodes)
@@ -158,8 +202,16 @@ def _check_episodes(episodes: list[Mapping[str, np.ndarray]], need_len: int) -> 
             raise ValueError(f"episode {i} has {len(ep['observation'])} states; this suite needs at least {need_len}")
 
 
-def generate_goal_suite(episodes: Iterable[Mapping], domain: str, task: str, seed: int, n: int = 300,
-                        start_range=(0, 900), offset_range=(15, 20), slack: int = 3) -> Suite:
+def generate_goal_suite(
+    episodes: Iterable[Mapping],
+    domain: str,
+    task: str,
+    seed: int,
+    n: int = 300,
+    start_range=(0, 900),
+    offset_range=(15, 20),
+    slack: int = 3,
+) -> Suite:
     episodes = list(episodes)
     _check_episodes(episodes, start_range[1] + offset_range[1])
     rng = np.random.default_rng(seed)
@@ -173,15 +225,28 @@ def generate_goal_suite(episodes: Iterable[Mapping], domain: str, task: str, see
         "start_obs": np.stack([o[s] for o, s in zip(obs, starts)]).astype(np.float32),
         "goal_obs": np.stack([o[s + t] for o, s, t in zip(obs, starts, offsets)]).astype(np.float32),
         "goal_physics": np.stack([p[s + t] for p, s, t in zip(phys, starts, offsets)]).astype(np.float64),
-        "offset": offsets.astype(np.int64), "budget": (offsets + slack).astype(np.int64),
-        "episode": eps.astype(np.int64), "start_index": starts.astype(np.int64),
+        "offset": offsets.astype(np.int64),
+        "budget": (offsets + slack).astype(np.int64),
+        "episode": eps.astype(np.int64),
+        "start_index": starts.astype(np.int64),
     }
-    meta = {"seed": seed, "protocol": {"start_range": list(start_range), "offset_range": list(offset_range), "slack": slack}}
+    meta = {
+        "seed": seed,
+        "protocol": {"start_range": list(start_range), "offset_range": list(offset_range), "slack": slack},
+    }
     return Suite("goal", domain, task, arrays, meta)
 
 
-def generate_multigoal_suite(episodes: Iterable[Mapping], domain: str, task: str, seed: int, n: int = 100,
-                             start_range=(0, 900), offsets=(12, 24, 36, 48, 60), slack: int = 5) -> Suite:
+def generate_multigoal_suite(
+    episodes: Iterable[Mapping],
+    domain: str,
+    task: str,
+    seed: int,
+    n: int = 100,
+    start_range=(0, 900),
+    offsets=(12, 24, 36, 48, 60),
+    slack: int = 5,
+) -> Suite:
     episodes = list(episodes)
     offsets = np.asarray(offsets, dtype=np.int64)
     _check_episodes(episodes, start_range[1] + int(offsets.max()))
@@ -195,15 +260,25 @@ def generate_multigoal_suite(episodes: Iterable[Mapping], domain: str, task: str
         "start_obs": np.stack([o[s] for o, s in zip(obs, starts)]).astype(np.float32),
         "goal_obs": np.stack([o[s + offsets] for o, s in zip(obs, starts)]).astype(np.float32),  # [N, K, D]
         "goal_physics": np.stack([p[s + offsets] for p, s in zip(phys, starts)]).astype(np.float64),
-        "offset": np.tile(offsets, (n, 1)), "budget": np.tile(offsets + slack, (n, 1)),
-        "episode": eps.astype(np.int64), "start_index": starts.astype(np.int64),
+        "offset": np.tile(offsets, (n, 1)),
+        "budget": np.tile(offsets + slack, (n, 1)),
+        "episode": eps.astype(np.int64),
+        "start_index": starts.astype(np.int64),
     }
     meta = {"seed": seed, "protocol": {"start_range": list(start_range), "offsets": offsets.tolist(), "slack": slack}}
     return Suite("multigoal", domain, task, arrays, meta)
 
 
-def generate_prompt_suite(episodes: Iterable[Mapping], domain: str, task: str, seed: int, n: int = 100,
-                          context: int = 5, start_range=(100, 850), horizons=(20, 40, 60)) -> Suite:
+def generate_prompt_suite(
+    episodes: Iterable[Mapping],
+    domain: str,
+    task: str,
+    seed: int,
+    n: int = 100,
+    context: int = 5,
+    start_range=(100, 850),
+    horizons=(20, 40, 60),
+) -> Suite:
     """The prompt is the C states before the start, each paired with the action taken in it."""
     episodes = list(episodes)
     _check_episodes(episodes, start_range[1] + max(horizons) + 1)
@@ -219,18 +294,32 @@ def generate_prompt_suite(episodes: Iterable[Mapping], domain: str, task: str, s
     for e, s in zip(eps, starts):
         ep = episodes[e]
         steps = np.arange(s - context, s)  # prompt states s-C .. s-1
-        rows.append((ep["physics"][s], ep["observation"][s], ep["observation"][steps], ep["action"][steps + 1],
-                     [float(np.sum(ep["reward"][s + 1: s + 1 + h])) for h in horizons]))
+        rows.append(
+            (
+                ep["physics"][s],
+                ep["observation"][s],
+                ep["observation"][steps],
+                ep["action"][steps + 1],
+                [float(np.sum(ep["reward"][s + 1 : s + 1 + h])) for h in horizons],
+            )
+        )
     cols = list(zip(*rows))
     arrays = {
-        "start_physics": np.stack(cols[0]).astype(np.float64), "start_obs": np.stack(cols[1]).astype(np.float32),
-        "prompt_obs": np.stack(cols[2]).astype(np.float32), "prompt_action": np.stack(cols[3]).astype(np.float32),
+        "start_physics": np.stack(cols[0]).astype(np.float64),
+        "start_obs": np.stack(cols[1]).astype(np.float32),
+        "prompt_obs": np.stack(cols[2]).astype(np.float32),
+        "prompt_action": np.stack(cols[3]).astype(np.float32),
         "reference_return": np.asarray(cols[4], dtype=np.float64),
-        "episode": eps.astype(np.int64), "start_index": starts.astype(np.int64),
+        "episode": eps.astype(np.int64),
+        "start_index": starts.astype(np.int64),
     }
-    meta = {"seed": seed, "horizons": list(horizons), "context": context,
-            "reference": "return of the held-out episode over the same window",
-            "protocol": {"start_range": list(start_range)}}
+    meta = {
+        "seed": seed,
+        "horizons": list(horizons),
+        "context": context,
+        "reference": "return of the held-out episode over the same window",
+        "protocol": {"start_range": list(start_range)},
+    }
     return Suite("prompt", domain, task, arrays, meta)
 
 

@@ -1,12 +1,13 @@
 """Shared machinery of the goal, multigoal and prompt envs: an inner task env, a suite,
 and the choice of suite entry at reset."""
+
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 
-from envs.base import DMControlEnv, check_array, check_options
-from envs.suite import resolve_suite
+from maskdp_envs.base import DMControlEnv, check_array, check_options
+from maskdp_envs.suite import resolve_suite
 
 
 class SuiteEnv(gym.Env):
@@ -23,13 +24,16 @@ class SuiteEnv(gym.Env):
     explicit_keys: tuple[str, ...] = ()
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}  # fps set per task in __init__
 
-    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None,
-                 **render_kwargs):
+    def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
         self.task_env = DMControlEnv(domain, task, render_mode=render_mode, **render_kwargs)
         self.spec_info = self.task_env.spec_info
         self.suite = resolve_suite(suite, domain, task, self.kind)
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_modes": ["rgb_array"], "render_fps": self.task_env.metadata["render_fps"]}
+        self.metadata = {
+            **self.metadata,
+            "render_modes": ["rgb_array"],
+            "render_fps": self.task_env.metadata["render_fps"],
+        }
         self.action_space = self.task_env.action_space
         self._render_kwargs = render_kwargs
         self._goal_renderer: DMControlEnv | None = None
@@ -50,8 +54,10 @@ class SuiteEnv(gym.Env):
         if explicit:
             missing = [k for k in ("physics",) + self.explicit_keys if k not in options]
             if missing:
-                raise ValueError(f"reset options describe an entry explicitly but lack {missing}; "
-                                 f"expected all of {['physics', *self.explicit_keys]}")
+                raise ValueError(
+                    f"reset options describe an entry explicitly but lack {missing}; "
+                    f"expected all of {['physics', *self.explicit_keys]}"
+                )
             return self._explicit_entry(options), None
         if "index" in options:
             index = options["index"]
@@ -75,8 +81,9 @@ class SuiteEnv(gym.Env):
 
     def _restore(self, entry: dict) -> np.ndarray:
         """Reset the simulator to the entry's start state; returns the simulator's own observation."""
-        physics = check_array("physics", entry["start_physics"], (self.spec_info.physics_dim,),
-                              f" for {self.spec_info.name}")
+        physics = check_array(
+            "physics", entry["start_physics"], (self.spec_info.physics_dim,), f" for {self.spec_info.name}"
+        )
         obs, _ = self.task_env.reset(options={"physics": physics})
         return obs
 
@@ -84,8 +91,9 @@ class SuiteEnv(gym.Env):
     def _render_goal(self, goal_physics) -> np.ndarray:
         """Render a goal state in a separate simulator, so the rollout's physics is never touched."""
         if self._goal_renderer is None:
-            self._goal_renderer = DMControlEnv(self.spec_info.domain, self.spec_info.task,
-                                               render_mode="rgb_array", **self._render_kwargs)
+            self._goal_renderer = DMControlEnv(
+                self.spec_info.domain, self.spec_info.task, render_mode="rgb_array", **self._render_kwargs
+            )
             self._goal_renderer.reset(seed=0)
         self._goal_renderer.set_physics_state(goal_physics)
         return self._goal_renderer.render()

@@ -6,6 +6,7 @@ plane of twice the stock length (centred on the origin) so that long runs in eit
 direction stay on the rendered floor; MuJoCo planes collide as infinite planes, so the
 dynamics are the stock ones.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -72,12 +73,18 @@ def _cheetah_env(task: str, random, environment_kwargs):
         """Cheetah run, rewarded for speed in the -x direction."""
 
         def get_reward(self, physics):
-            return rewards.tolerance(-physics.speed(), bounds=(cheetah._RUN_SPEED, float("inf")),
-                                     margin=cheetah._RUN_SPEED, value_at_margin=0, sigmoid="linear")
+            return rewards.tolerance(
+                -physics.speed(),
+                bounds=(cheetah._RUN_SPEED, float("inf")),
+                margin=cheetah._RUN_SPEED,
+                value_at_margin=0,
+                sigmoid="linear",
+            )
 
     task_cls = CheetahBackward if task == "run_backward" else cheetah.Cheetah
-    return control.Environment(physics, task_cls(random=random), time_limit=cheetah._DEFAULT_TIME_LIMIT,
-                               **(environment_kwargs or {}))
+    return control.Environment(
+        physics, task_cls(random=random), time_limit=cheetah._DEFAULT_TIME_LIMIT, **(environment_kwargs or {})
+    )
 
 
 def load_dm_env(domain: str, task: str, seed: int | None = None, environment_kwargs: dict | None = None):

@@ -7,6 +7,7 @@
    `predict(obs, state, episode_start)`;
 3. the one-line comparison against a baseline on the bundled suite (seed 0, first 8 entries).
 """
+
 from __future__ import annotations
 
 import argparse

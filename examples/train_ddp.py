@@ -11,6 +11,7 @@ On a CUDA machine add `--device cuda` (NCCL, one GPU per process). Without `--da
 first collects `--episodes` random-policy episodes of `--env` into RUN_DIR/data. Run the same
 command again to resume from the last checkpoint in RUN_DIR.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -66,9 +67,18 @@ def main(argv=None):
     torch.manual_seed(args.seed)  # the same initial weights on every rank (DDP also broadcasts rank 0's)
     config = preset(args.model, args.preset, obs_dim=dataset.obs_dim, action_dim=dataset.action_dim, domain=domain)
     policy = POLICY_CLASSES[args.model](config)
-    out = policy.fit(dataset, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                     run_dir=args.run_dir, log_every=args.log_every, checkpoint_every=args.checkpoint_every,
-                     progress=not args.no_progress, device=args.device)
+    out = policy.fit(
+        dataset,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        lr=args.lr,
+        seed=args.seed,
+        run_dir=args.run_dir,
+        log_every=args.log_every,
+        checkpoint_every=args.checkpoint_every,
+        progress=not args.no_progress,
+        device=args.device,
+    )
     if int(os.environ.get("RANK", "0")) == 0:
         print(f"step {out['step']}: {out['final']}; saved to {Path(args.run_dir) / 'final'}")
     if dist.is_initialized():  # the group this script created (fit destroys only its own)

@@ -1,5 +1,6 @@
 """The `maskdp-zoo` command line. Each subcommand lives in `maskdp_zoo/commands/<name>.py`
 and defines `add_arguments(parser)` and `run(args) -> int`; its module docstring is its help."""
+
 from __future__ import annotations
 
 import argparse
@@ -20,13 +21,19 @@ COMMANDS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models.")
+    parser = argparse.ArgumentParser(
+        prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models."
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name)
         doc = (module.__doc__ or "").strip()
-        p = sub.add_parser(name, help=doc.splitlines()[0] if doc else None, description=doc,
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(
+            name,
+            help=doc.splitlines()[0] if doc else None,
+            description=doc,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         module.add_arguments(p)
         p.set_defaults(_run=module.run)
     return parser

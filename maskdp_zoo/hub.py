@@ -6,20 +6,32 @@ Resolution order for `name_or_path`:
 3. a Hub repo id ``org/name``, read from the local Hub cache, honouring offline mode
    (`HF_HUB_OFFLINE=1`); nothing is downloaded while offline.
 """
+
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 from pathlib import Path
 
 CONFIG_NAME = "config.json"
 WEIGHTS_NAME = "model.safetensors"
+MANIFEST_NAME = "sha256.json"  # {relative path: sha256} of every file that decides how a checkpoint acts
 
 
 def bundled_dir() -> Path:
-    """`$MASKDP_ZOO_CHECKPOINTS`, else the repository's `checkpoints/` folder."""
+    """`$MASKDP_ZOO_CHECKPOINTS`, else the zoo installed with the package (`maskdp_zoo.checkpoints`,
+    which is the repository's `checkpoints/` folder in an editable install)."""
     env = os.environ.get("MASKDP_ZOO_CHECKPOINTS")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "checkpoints"
+    if env:
+        return Path(env)
+    installed = Path(__file__).resolve().parent / "checkpoints"
+    if installed.is_dir():
+        return installed
+    spec = importlib.util.find_spec("maskdp_zoo.checkpoints")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(__file__).resolve().parent.parent / "checkpoints"
 
 
 def bundled_names() -> list[str]:
@@ -39,8 +51,10 @@ def read_config(directory: str | os.PathLike) -> dict:
 
 def _unknown(name: str, why: str) -> ValueError:
     names = bundled_names()
-    return ValueError(f"unknown model {name!r}: {why}. Available bundled models: {', '.join(names) or 'none'}; "
-                      "or pass a local checkpoint directory.")
+    return ValueError(
+        f"unknown model {name!r}: {why}. Available bundled models: {', '.join(names) or 'none'}; "
+        "or pass a local checkpoint directory."
+    )
 
 
 def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revision: str | None = None) -> Path:
@@ -60,10 +74,21 @@ def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revis
 
     offline = constants.HF_HUB_OFFLINE
     try:
-        return Path(snapshot_download(name, revision=revision, cache_dir=cache_dir, local_files_only=offline,
-                                      allow_patterns=["*.json", "*.safetensors", "*.md"]))
+        return Path(
+            snapshot_download(
+                name,
+                revision=revision,
+                cache_dir=cache_dir,
+                local_files_only=offline,
+                allow_patterns=["*.json", "*.safetensors", "*.md"],
+            )
+        )
     except Exception as err:  # network errors, missing repo, not in the offline cache
-        mode = "offline (HF_HUB_OFFLINE=1) and not in the local Hub cache" if offline else f"the Hub lookup failed ({type(err).__name__})"
+        mode = (
+            "offline (HF_HUB_OFFLINE=1) and not in the local Hub cache"
+            if offline
+            else f"the Hub lookup failed ({type(err).__name__})"
+        )
         raise _unknown(name, mode) from err
 
 
@@ -72,6 +97,93 @@ def list_models() -> list[dict]:
     rows = []
     for name in bundled_names():
         cfg = read_config(bundled_dir() / name)
-        rows.append({"name": name, "model_type": cfg.get("model_type"), "domain": cfg.get("domain"),
-                     "task": cfg.get("task", ""), "path": str(bundled_dir() / name)})
+        rows.append(
+            {
+                "name": name,
+                "model_type": cfg.get("model_type"),
+                "domain": cfg.get("domain"),
+                "task": cfg.get("task", ""),
+                "path": str(bundled_dir() / name),
+            }
+        )
     return rows
+
+
+def manifest_files(directory: str | os.PathLike) -> list[str]:
+    """The files a checkpoint's manifest covers: config.json and every .safetensors file
+    (weights, an expert's snapshots) outside nested checkpoints (an expert's `latest/` has its
+    own manifest), as paths relative to `directory`. Model cards and result
+    files are documentation and are left out."""
+    directory = Path(directory)
+    files = [CONFIG_NAME] if (directory / CONFIG_NAME).exists() else []
+
+    def own(path: Path) -> bool:  # not inside a nested checkpoint (a folder with its own config.json)
+        return not any(
+            (directory / parent / CONFIG_NAME).exists() for parent in path.relative_to(directory).parents if parent != Path(".")
+        )
+
+    return files + sorted(str(p.relative_to(directory)) for p in directory.rglob("*.safetensors") if own(p))
+
+
+def write_manifest(directory: str | os.PathLike) -> Path:
+    """Record the sha256 of each of `manifest_files(directory)` in `<directory>/sha256.json`."""
+    from maskdp_zoo.fileio import atomic_write_text, sha256
+
+    directory = Path(directory)
+    sums = {name: sha256(directory / name) for name in manifest_files(directory)}
+    return atomic_write_text(directory / MANIFEST_NAME, json.dumps(sums, indent=2, sort_keys=True) + "\n")
+
+
+def verify_manifest(directory: str | os.PathLike) -> bool:
+    """Check every file `<directory>/sha256.json` lists against its recorded sha256. Returns False
+    when there is no manifest (nothing to check against); raises a ValueError naming the file on
+    any mismatch, missing file or unreadable manifest."""
+    from maskdp_zoo.fileio import sha256
+
+    directory = Path(directory)
+    path = directory / MANIFEST_NAME
+    if not path.exists():
+        return False
+    try:
+        sums = json.loads(path.read_text())
+        if not isinstance(sums, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as err:
+        raise ValueError(f"{path} is not a readable manifest ({err}); the checkpoint may be corrupt") from err
+    for name, want in sorted(sums.items()):
+        file = directory / name
+        if not file.is_file():
+            raise ValueError(f"{directory}: {name} is listed in {MANIFEST_NAME} but missing")
+        if sha256(file) != want:
+            raise ValueError(
+                f"{file} does not match the sha256 recorded in {MANIFEST_NAME}: the file is "
+                "corrupt or truncated, or was changed after saving. Re-download or re-export the "
+                "checkpoint."
+            )
+    return True
+
+
+def upgrade_checkpoint(directory: str | os.PathLike) -> dict:
+    """The explicit upgrade path for a checkpoint saved by an older maskdp-zoo: write the config
+    fields it predates with the values it acted and trained with then (`LEGACY_VALUES`), then
+    (re)write its sha256 manifest. Returns the fields added. Refuses a config that is not a
+    zoo model's, or one with fields this version does not know."""
+    from maskdp_zoo.fileio import atomic_write_text
+    from maskdp_zoo.models.configs import CONFIG_CLASSES, LEGACY_VALUES
+
+    directory = Path(directory)
+    config = read_config(directory)
+    cls = CONFIG_CLASSES.get(config.get("model_type")) if isinstance(config, dict) else None
+    added = {}
+    if cls is not None:
+        missing = sorted(set(cls.__dataclass_fields__) - set(config))
+        unknown = [k for k in missing if k not in LEGACY_VALUES]
+        if unknown:
+            raise ValueError(f"{directory}: no legacy value is known for {unknown}; cannot upgrade")
+        added = {k: LEGACY_VALUES[k] for k in missing}
+        if added:
+            config = {**config, **added}
+            cls.from_dict(config, require_all=True)  # the upgraded config must load
+            atomic_write_text(directory / CONFIG_NAME, json.dumps(config, indent=2, sort_keys=True) + "\n")
+    write_manifest(directory)
+    return added

@@ -1,14 +1,16 @@
 """Shared fixtures: real dm-control episodes (random policy) and suites built from them."""
+
 from __future__ import annotations
 
 import warnings
 
 import pytest
+import torch
 
 import maskdp_zoo  # noqa: F401  (registers the envs)
-from envs.suite import GENERATORS
-from envs.tasks import all_tasks
-from maskdp_zoo.data import collect, read_episodes
+from maskdp_envs.suite import GENERATORS
+from maskdp_envs.tasks import all_tasks
+from maskdp_zoo.data import TrajectoryDataset, collect, read_episodes
 
 warnings.filterwarnings("ignore", message=".*settotalmass.*")
 
@@ -33,7 +35,9 @@ def suite_paths(episodes_dir, tmp_path_factory):
     for (domain, task), d in episodes_dir.items():
         eps = read_episodes(d)
         for kind, generate in GENERATORS.items():
-            paths[(domain, task, kind)] = generate(eps, domain, task, seed=0, n=8).save(root / f"{domain}-{task}-{kind}.npz")
+            paths[(domain, task, kind)] = generate(eps, domain, task, seed=0, n=8).save(
+                root / f"{domain}-{task}-{kind}.npz"
+            )
     return paths
 
 
@@ -43,3 +47,25 @@ def walker_episodes(tmp_path_factory):
     d = tmp_path_factory.mktemp("walker3")
     collect("maskdp/walker-walk-v0", "random", 3, 0.0, 7, d, progress=False)
     return d
+
+
+@pytest.fixture(scope="session")
+def data_dir(tmp_path_factory):
+    """Two random walker-walk episodes, for training tests."""
+    d = tmp_path_factory.mktemp("fit-walker")
+    collect("maskdp/walker-walk-v0", "random", 2, 0.0, 0, d, progress=False)
+    return d
+
+
+@pytest.fixture(scope="session")
+def dataset(data_dir):
+    return TrajectoryDataset.from_directories(data_dir)
+
+
+@pytest.fixture
+def one_thread():
+    """Torch on one thread for the test, so float results do not depend on the core count."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -2,13 +2,14 @@
 
 Each bundled suite's entries are checked against the held-out episode they came from, which
 is rebuilt here from the committed expert (episodes rebuild one at a time, byte for byte)."""
+
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs.suite import BUNDLED_DIR, bundled_suites, load_suite
+from maskdp_envs.suite import BUNDLED_DIR, bundled_suites, load_suite
 from maskdp_zoo.data import collect, read_episode
 from maskdp_zoo.data.recipes import ACTION_NOISE, SEEDS, _single_thread, expert_dir
 from maskdp_zoo.data.reference import expert_reference_returns
@@ -37,8 +38,16 @@ def test_envs_load_bundled_suites_by_default_and_goals_come_from_the_experts_epi
     i = 7
     e, start, off = int(suite.arrays["episode"][i]), int(suite.arrays["start_index"][i]), int(suite.arrays["offset"][i])
     with _single_thread():
-        path, = collect(gym.make(f"maskdp/{task}-v0"), ExpertActor.from_dir(expert_dir(domain, name)), 1,
-                        ACTION_NOISE, SEEDS["heldout"], tmp_path, start_index=e, progress=False)
+        (path,) = collect(
+            gym.make(f"maskdp/{task}-v0"),
+            ExpertActor.from_dir(expert_dir(domain, name)),
+            1,
+            ACTION_NOISE,
+            SEEDS["heldout"],
+            tmp_path,
+            start_index=e,
+            progress=False,
+        )
     ep = read_episode(path)
     np.testing.assert_array_equal(suite.arrays["start_physics"][i], ep["physics"][start])
     np.testing.assert_array_equal(suite.arrays["goal_obs"][i], ep["observation"][start + off])

@@ -1,12 +1,13 @@
 """The bundled zoo keeps its promise of equal compute: every model of a domain was trained
 with the same recipe, the one `maskdp-zoo train-zoo` uses by default for that domain."""
+
 from __future__ import annotations
 
 import json
 
 import pytest
 
-from envs.tasks import TASKS
+from maskdp_envs.tasks import TASKS
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.zoo.train import MODEL_TYPES, ZOO_STEPS, zoo_name
 

@@ -1,4 +1,5 @@
 """Every subcommand has a useful --help; bad arguments are refused with a clear message."""
+
 from __future__ import annotations
 
 import json
@@ -30,22 +31,45 @@ def test_unknown_model_lists_what_is_available():
 
 
 def test_eval_set_overrides_acting_fields(tmp_path, capsys):
-    assert main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "2",
-                 "--set", '{"goal_slack": 0, "mode": "open-loop"}', "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--model",
+                "maskdp-walker",
+                "--task",
+                "walker-stand",
+                "--seeds",
+                "0",
+                "--limit",
+                "2",
+                "--set",
+                '{"goal_slack": 0, "mode": "open-loop"}',
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     assert 'maskdp-walker {"goal_slack": 0, "mode": "open-loop"}' in capsys.readouterr().out
     with pytest.raises(SystemExit, match="--set needs a JSON object"):
         main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]"])
     with pytest.raises(ValueError, match="goal_slak"):
-        main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}'])
+        main(
+            ["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}']
+        )
 
 
 def test_eval_start_scores_a_later_slice_of_the_suite(tmp_path):
     def scores(*extra):
         out = tmp_path / "_".join(extra or ("all",))
-        assert main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(out),
-                     *extra]) == 0
+        assert (
+            main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(out), *extra])
+            == 0
+        )
         (js,) = out.glob("*.json")
         return json.loads(js.read_text())[0]
+
     whole, tail = scores("--limit", "3"), scores("--start", "1", "--limit", "2")
     assert tail["start"] == 1 and tail["per_seed"]["0"]["episodes"] == 2 and whole["per_seed"]["0"]["episodes"] == 3
     with pytest.raises(ValueError, match="start must index an entry"):
@@ -58,5 +82,25 @@ def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys
     assert "expected comma-separated step counts such as 5000,10000; got '5k,10k'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="random policy has no config fields"):
         main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slack": 0}'])
-    assert main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "1",
-                 "--mode", "closed-loop", "--set", '{"mode": "open-loop"}', "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                "--model",
+                "maskdp-walker",
+                "--task",
+                "walker-stand",
+                "--seeds",
+                "0",
+                "--limit",
+                "1",
+                "--mode",
+                "closed-loop",
+                "--set",
+                '{"mode": "open-loop"}',
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )

@@ -1,12 +1,20 @@
 """ExoRL-format episodes: collect writes them, they read back identically, bad files are refused."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from envs.base import DMControlEnv
-from maskdp_zoo.data import (EpisodeFormatError, TrajectoryDataset, collect, episode_paths, read_episode,
-                             read_episodes, write_episode)
+from maskdp_envs.base import DMControlEnv
+from maskdp_zoo.data import (
+    EpisodeFormatError,
+    TrajectoryDataset,
+    collect,
+    episode_paths,
+    read_episode,
+    read_episodes,
+    write_episode,
+)
 
 
 def test_collect_writes_exorl_format_that_reads_back_identically(tmp_path):
@@ -82,7 +90,7 @@ def test_dataset_windows_pair_each_state_with_its_action(episodes_dir):
     # every sampled window is a real (state, action-taken-in-it) run from some episode
     for b in range(0, 64, 9):
         hits = [(e, i) for e in range(2) for i in range(1, 986) if np.array_equal(ds.states[e][i - 1], s[b, 0])]
-        assert any(np.array_equal(a[b], ds.actions[e][i: i + 16]) for e, i in hits)
+        assert any(np.array_equal(a[b], ds.actions[e][i : i + 16]) for e, i in hits)
     s2, _ = ds.sample(64, 16, np.random.default_rng(0))
     np.testing.assert_array_equal(s, s2)
     st = ds.state_stats()

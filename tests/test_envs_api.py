@@ -1,4 +1,5 @@
 """Every env id passes Gymnasium's checker; task envs match dm-control exactly."""
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -6,9 +7,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from envs import env_ids
-from envs.base import DMControlEnv
-from envs.tasks import all_tasks, load_dm_env, task_spec
+from maskdp_envs import env_ids
+from maskdp_envs.base import DMControlEnv
+from maskdp_envs.tasks import all_tasks, load_dm_env, task_spec
 
 TASK_IDS = [f"maskdp/{d}-{t}-v0" for d, t in all_tasks()]
 

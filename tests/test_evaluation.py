@@ -1,4 +1,5 @@
 """The evaluation harness: batched over a vector env, it scores exactly what one env at a time scores."""
+
 from __future__ import annotations
 
 import json
@@ -42,8 +43,15 @@ def test_harness_takes_act_only_and_callable_policies(suite_paths):
     a = run_suite(RandomPolicy(6, seed=1), "walker", "walk", "goal", suite=path, num_envs=4, progress=False)
     b = run_suite(RandomPolicy(6, seed=1), "walker", "walk", "goal", suite=path, num_envs=4, progress=False)
     assert a["entries"] == b["entries"]  # same seed, same numbers
-    zero = run_suite(lambda obs: np.zeros((len(obs["observation"]), 6), np.float32), "walker", "walk", "goal",
-                     suite=path, num_envs=2, progress=False)
+    zero = run_suite(
+        lambda obs: np.zeros((len(obs["observation"]), 6), np.float32),
+        "walker",
+        "walk",
+        "goal",
+        suite=path,
+        num_envs=2,
+        progress=False,
+    )
     assert len(zero["entries"]) == 8
     gpt = GoalGPT(preset("goal-gpt", "tiny", **WALKER))
     assert len(run_suite(gpt, "walker", "walk", "goal", suite=path, num_envs=5, progress=False)["entries"]) == 8
@@ -53,9 +61,13 @@ def test_start_and_limit_pick_a_slice_of_the_suite(suite_paths):
     path = suite_paths[("walker", "walk", "goal")]
     zero = lambda obs: np.zeros((len(obs["observation"]), 6), np.float32)  # noqa: E731
     full = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False)["entries"]
-    part = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=5, limit=2)["entries"]
+    part = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=5, limit=2)[
+        "entries"
+    ]
     assert [e["min_distance"] for e in part] == [e["min_distance"] for e in full[5:7]]
-    tail = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=6, limit=50)["entries"]
+    tail = run_suite(zero, "walker", "walk", "goal", suite=path, num_envs=3, progress=False, start=6, limit=50)[
+        "entries"
+    ]
     assert len(tail) == 2
     with pytest.raises(ValueError, match="start must index an entry"):
         run_suite(zero, "walker", "walk", "goal", suite=path, progress=False, start=8)
@@ -68,30 +80,64 @@ def test_harness_refuses_a_checkpoint_from_another_domain(suite_paths):
 
 
 def test_report_writes_json_and_markdown(tmp_path):
-    results = [{"task": "walker-walk", "kind": "goal", "method": "m", "seeds": [0, 1], "limit": None, "horizon": None,
-                "summary": {"distance": {"mean": 1.234, "std": 0.1}}},
-               {"task": "walker-walk", "kind": "prompt", "method": "m", "seeds": [0, 1], "limit": 5, "horizon": 20,
-                "summary": {"return": {"mean": 10.0, "std": 1.0}, "reference_return": {"mean": 12.0, "std": 0.0},
-                            "ratio": {"mean": 0.83, "std": 0.01}}}]
+    results = [
+        {
+            "task": "walker-walk",
+            "kind": "goal",
+            "method": "m",
+            "seeds": [0, 1],
+            "limit": None,
+            "horizon": None,
+            "summary": {"distance": {"mean": 1.234, "std": 0.1}},
+        },
+        {
+            "task": "walker-walk",
+            "kind": "prompt",
+            "method": "m",
+            "seeds": [0, 1],
+            "limit": 5,
+            "horizon": 20,
+            "summary": {
+                "return": {"mean": 10.0, "std": 1.0},
+                "reference_return": {"mean": 12.0, "std": 0.0},
+                "ratio": {"mean": 0.83, "std": 0.01},
+            },
+        },
+    ]
     js, md = write(results, tmp_path)
     assert json.loads(js.read_text()) == results
     text = md.read_text()
-    assert "| walker-walk | m | 1.23 ± 0.10 |" in text and "| walker-walk | m | 20 | 10.0 ± 1.0 | 12.0 ± 0.0 | 0.83 ± 0.01 |" in text
+    assert (
+        "| walker-walk | m | 1.23 ± 0.10 |" in text
+        and "| walker-walk | m | 20 | 10.0 ± 1.0 | 12.0 ± 0.0 | 0.83 ± 0.01 |" in text
+    )
     assert text == markdown(results)
 
 
 def _goal_rows(kind, task, distances):
     per_goal = lambda d: {"per_goal": {"mean": [d] * 5, "std": [0.0] * 5}} if kind == "multigoal" else {}  # noqa: E731
-    return [{"task": task, "kind": kind, "method": m, "seeds": [0], "limit": None, "horizon": None,
-             "summary": {"distance": {"mean": d, "std": 0.0}, **per_goal(d)}} for m, d in distances.items()]
+    return [
+        {
+            "task": task,
+            "kind": kind,
+            "method": m,
+            "seeds": [0],
+            "limit": None,
+            "horizon": None,
+            "summary": {"distance": {"mean": d, "std": 0.0}, **per_goal(d)},
+        }
+        for m, d in distances.items()
+    ]
 
 
 def test_comparison_tables_bold_the_best_learned_method_and_check_the_targets():
-    results = (_goal_rows("goal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 0.1})
-               + _goal_rows("goal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 9.0})
-               # multi goal is judged per domain, on the mean over its tasks: (1 + 4) / 2 > (2 + 2) / 2
-               + _goal_rows("multigoal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0})
-               + _goal_rows("multigoal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0}))
+    results = (
+        _goal_rows("goal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 0.1})
+        + _goal_rows("goal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0, "random": 9.0})
+        # multi goal is judged per domain, on the mean over its tasks: (1 + 4) / 2 > (2 + 2) / 2
+        + _goal_rows("multigoal", "walker-walk", {"MaskDP (closed)": 1.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0})
+        + _goal_rows("multigoal", "walker-run", {"MaskDP (closed)": 4.0, "Goal-MLP": 2.0, "Goal-GPT": 3.0})
+    )
     text = markdown(results)
     assert "| walker-walk | **1.00 ± 0.00** | 2.00 ± 0.00 | 3.00 ± 0.00 | 0.10 ± 0.00 |" in text  # random never bold
     assert "| walker-run | 4.00 ± 0.00 | **2.00 ± 0.00** | 3.00 ± 0.00 | 9.00 ± 0.00 |" in text

@@ -1,14 +1,14 @@
 """`fit`: learning, determinism, exact resume, DDP equivalence, pickle-free checkpoints."""
+
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import os
-import importlib
 import subprocess
 import sys
 from pathlib import Path
-
 
 import numpy as np
 import pytest
@@ -16,8 +16,8 @@ import torch
 from safetensors import safe_open
 from safetensors.torch import load_file
 
-from maskdp_zoo.data import TrajectoryDataset, collect
 from maskdp_zoo.models.configs import TrainConfig, preset
+from maskdp_zoo.models.layers import SelfAttention
 from maskdp_zoo.policies import POLICY_CLASSES, MaskDP
 from maskdp_zoo.training import fit, read_training_state
 
@@ -25,24 +25,7 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_ddp.py"
 FAST = dict(batch_size=16, lr=1e-3, progress=False)
 
 
-@pytest.fixture(scope="module")
-def data_dir(tmp_path_factory):
-    d = tmp_path_factory.mktemp("fit-walker")
-    collect("maskdp/walker-walk-v0", "random", 2, 0.0, 0, d, progress=False)
-    return d
-
-
-@pytest.fixture(scope="module")
-def dataset(data_dir):
-    return TrajectoryDataset.from_directories(data_dir)
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")
 
 
 def make_policy(seed=0):
@@ -61,8 +44,7 @@ def log_rows(run_dir):
 
 def test_loss_decreases_and_saves_final(dataset, tmp_path):
     policy = make_policy()
-    out = fit(policy, dataset, steps=200, log_every=5, checkpoint_every=100, run_dir=tmp_path, snapshot_at=[50],
-              **FAST)
+    out = fit(policy, dataset, steps=200, log_every=5, checkpoint_every=100, run_dir=tmp_path, snapshot_at=[50], **FAST)
     losses = [row["loss"] for row in out["history"]]
     assert len(losses) == 40 and out["step"] == 200
     first, last = np.mean(losses[:10]), np.mean(losses[-10:])
@@ -140,7 +122,12 @@ def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):
     fit(make_policy(), dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, stop_after=11, **FAST)
     meta = json.loads((tmp_path / "checkpoint.json").read_text())
     assert meta["step"] == 10 and meta["numpy_rng"]["bit_generator"] == "PCG64"
-    assert sorted(p.name for p in tmp_path.glob("checkpoint-*")) == [meta["tensors"]]  # old ones removed
+    assert sorted(p.name for p in tmp_path.glob("checkpoint-*")) == [  # the newest 2 are kept
+        "checkpoint-000000005.json",
+        "checkpoint-000000005.safetensors",
+        meta["tensors"].replace(".safetensors", ".json"),
+        meta["tensors"],
+    ]
     with safe_open(str(tmp_path / meta["tensors"]), framework="pt") as f:
         keys = set(f.keys())
         assert f.get_tensor("rng.torch").dtype == torch.uint8
@@ -152,7 +139,11 @@ def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("a checkpoint was unpickled")
 
-    for mod, fn in ((torch, "load"), (importlib.import_module("pickle"), "load"), (importlib.import_module("pickle"), "loads")):
+    for mod, fn in (
+        (torch, "load"),
+        (importlib.import_module("pickle"), "load"),
+        (importlib.import_module("pickle"), "loads"),
+    ):
         monkeypatch.setattr(mod, fn, refuse)
     fit(policy, dataset, steps=12, log_every=4, checkpoint_every=5, run_dir=tmp_path, **FAST)  # resumes from 10
     for path in tmp_path.rglob("*"):
@@ -182,41 +173,63 @@ def test_every_policy_trains_and_resumes(model_type, dataset, tmp_path):
 
 
 def test_config_and_arguments(dataset):
-    out = fit(make_policy(), dataset, config=TrainConfig(steps=4, batch_size=8, log_every=2, seed=3), steps=6,
-              progress=False)
+    out = fit(
+        make_policy(), dataset, config=TrainConfig(steps=4, batch_size=8, log_every=2, seed=3), steps=6, progress=False
+    )
     assert out["step"] == 6 and [r["step"] for r in out["history"]] == [2, 4, 6]
     assert out["final"]["lr"] == TrainConfig().lr
 
 
 def _torchrun(*args):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2", str(EXAMPLE),
-           "--threads", "1", "--no-progress", *map(str, args)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--standalone",
+        "--nproc_per_node=2",
+        str(EXAMPLE),
+        "--threads",
+        "1",
+        "--no-progress",
+        *map(str, args),
+    ]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
 
 
 def test_ddp_two_processes_match_one(data_dir, dataset, tmp_path):
     """2 gloo processes x 8 rows = 1 process x 16 rows, including a resume under DDP."""
-    common = ["--data", data_dir, "--run-dir", tmp_path / "ddp", "--batch-size", 16, "--lr", 1e-3, "--seed", 0,
-              "--log-every", 5, "--checkpoint-every", 5]
+    common = [
+        "--data",
+        data_dir,
+        "--run-dir",
+        tmp_path / "ddp",
+        "--batch-size",
+        16,
+        "--lr",
+        1e-3,
+        "--seed",
+        0,
+        "--log-every",
+        5,
+        "--checkpoint-every",
+        5,
+    ]
     _torchrun(*common, "--steps", 10)
     _torchrun(*common, "--steps", 20)  # resumes from step 10 on both ranks
     single = make_policy()
     history = fit(single, dataset, steps=20, seed=0, log_every=5, **FAST)["history"]
     ddp = MaskDP.from_pretrained(tmp_path / "ddp" / "final")
 
-    # Entries whose true gradient is zero (the attention *key* biases: softmax ignores them) get
-    # gradients of pure rounding noise, which Adam scales up to +-lr steps; leave those out.
-    probe = make_policy()
-    probe.set_normalization(dataset.state_stats())
-    loss, _ = probe(probe.sample_batch(dataset, 16, np.random.default_rng(0)))
-    loss.backward()
-    null = {n: p.grad.abs() < 1e-9 for n, p in probe.named_parameters()}
-    assert sum(int(m.sum()) for m in null.values()) < 0.05 * probe.num_parameters()
+    # The attention key biases have a true gradient of zero (softmax ignores them), so they get
+    # pure rounding noise, which Adam scales up to steps of about lr: they are left out.
+    # Tolerances come from `python benchmarks/ddp_agreement.py --seeds 0 1 2 3 4` (20 steps):
+    # over those seeds the largest weight gap elsewhere was 1.7e-6 and the largest loss gap
+    # 9.5e-8 (key biases: up to 7.1e-4); the bounds below are about 10x those.
     for k, v in single.state_dict().items():
-        keep = ~null[k] if k in null else torch.ones_like(v, dtype=torch.bool)
-        torch.testing.assert_close(ddp.state_dict()[k][keep], v[keep], atol=1e-5, rtol=0, msg=k)
+        keep = ~SelfAttention.key_bias_mask(k, v)
+        torch.testing.assert_close(ddp.state_dict()[k][keep], v[keep], atol=2e-5, rtol=0, msg=k)
     rows = log_rows(tmp_path / "ddp")
     assert [int(r["step"]) for r in rows] == [5, 10, 15, 20]
-    np.testing.assert_allclose([float(r["loss"]) for r in rows], [r["loss"] for r in history], atol=1e-5)
+    np.testing.assert_allclose([float(r["loss"]) for r in rows], [r["loss"] for r in history], atol=1e-6)

@@ -1,4 +1,5 @@
 """Policies load strictly, save/reload identically, act on every env kind, single or batched."""
+
 from __future__ import annotations
 
 import json
@@ -33,8 +34,15 @@ def rollout(policy, env, index, vector=False):
     return np.stack(actions), info
 
 
-@pytest.mark.parametrize("cls,kinds", [(MaskDP, ["goal", "multigoal", "prompt"]), (GoalMLP, ["goal", "multigoal"]),
-                                       (GoalGPT, ["goal", "multigoal"]), (GPT, ["prompt"])])
+@pytest.mark.parametrize(
+    "cls,kinds",
+    [
+        (MaskDP, ["goal", "multigoal", "prompt"]),
+        (GoalMLP, ["goal", "multigoal"]),
+        (GoalGPT, ["goal", "multigoal"]),
+        (GPT, ["prompt"]),
+    ],
+)
 def test_policies_act_in_their_envs_and_batched_matches_single(cls, kinds, suite_paths):
     """A batch of 3 envs gets the actions that 3 single-env copies give on the same observations."""
     policy = tiny(cls)
@@ -102,7 +110,7 @@ def test_save_then_reload_by_path_and_bundled_name_acts_identically(cls, tmp_pat
     name = f"{policy.config.model_type}-walker-test"
     policy.save_pretrained(tmp_path / name)
     files = sorted(p.name for p in (tmp_path / name).iterdir())
-    assert files == ["README.md", "config.json", "model.safetensors"]
+    assert files == ["README.md", "config.json", "model.safetensors", "sha256.json"]
     assert json.loads((tmp_path / name / "config.json").read_text())["model_type"] == policy.config.model_type
     monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
     by_path = cls.from_pretrained(tmp_path / name)
@@ -130,6 +138,8 @@ def test_overrides_and_fp16_storage(tmp_path):
 
 
 def test_strict_loading_errors(tmp_path, monkeypatch):
+    from maskdp_zoo.hub import write_manifest
+
     policy = tiny(MaskDP)
     policy.save_pretrained(tmp_path / "m")
     weights = load_file(str(tmp_path / "m" / "model.safetensors"))
@@ -137,7 +147,10 @@ def test_strict_loading_errors(tmp_path, monkeypatch):
     extra = dict(weights, **{"model.bogus": torch.zeros(3)})
     del extra["model.mask_token"]
     save_file(extra, str(tmp_path / "m" / "model.safetensors"))
-    with pytest.raises(ValueError, match=r"missing weights \['model.mask_token'\].*unexpected weights \['model.bogus'\]"):
+    write_manifest(tmp_path / "m")  # a consistent checkpoint of the wrong layout: strict loading must catch it
+    with pytest.raises(
+        ValueError, match=r"missing weights \['model.mask_token'\].*unexpected weights \['model.bogus'\]"
+    ):
         MaskDP.from_pretrained(tmp_path / "m")
     # a config of another class
     with pytest.raises(ValueError, match="model_type 'maskdp'; expected 'goal-gpt'"):
@@ -152,12 +165,15 @@ def test_strict_loading_errors(tmp_path, monkeypatch):
     cfg = json.loads((tmp_path / "c" / "config.json").read_text())
     policy.save_pretrained(tmp_path / "s")
     (tmp_path / "s" / "config.json").write_text(json.dumps(dict(cfg, width=64)))
+    write_manifest(tmp_path / "s")
     with pytest.raises(ValueError, match="wrong shape"):
         MaskDP.from_pretrained(tmp_path / "s")
     # an unknown name while offline lists what is available
     monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
     monkeypatch.setattr("huggingface_hub.constants.HF_HUB_OFFLINE", True)
-    with pytest.raises(ValueError, match=r"unknown model 'org/no-such-model'.*offline.*Available bundled models: .*m, s"):
+    with pytest.raises(
+        ValueError, match=r"unknown model 'org/no-such-model'.*offline.*Available bundled models: .*m, s"
+    ):
         maskdp_zoo.from_pretrained("org/no-such-model")
     with pytest.raises(ValueError, match=r"unknown model 'maskdp-nowhere'.*Available bundled models"):
         maskdp_zoo.from_pretrained("maskdp-nowhere")
@@ -205,7 +221,7 @@ def test_random_masking_keeps_states_and_actions_independently(per_sample):
     states, actions = visible[:, 0::2], visible[:, 1::2]
     assert visible.shape == (256, 32) and states.sum(1).min() >= 1 and actions.sum(1).min() >= 1
     assert torch.equal(states.sum(1), actions.sum(1))  # same ratio for both ...
-    assert not torch.equal(states, actions)            # ... but drawn independently
+    assert not torch.equal(states, actions)  # ... but drawn independently
     counts = set(states.sum(1).tolist())
     assert (len(counts) > 1) == per_sample  # one ratio per batch unless per sample
     assert counts <= {max(1, round(16 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
@@ -253,7 +269,11 @@ def test_multigoal_slack_moves_on_once_a_goal_is_due(cls, suite_paths):
     for _ in range(12):
         obs, *_ = env.step(np.zeros(6, np.float32))
     assert np.array_equal(obs["desired_goal"], obs["goals"][0])  # goal 1's deadline (17) is still ahead
-    policy = tiny(cls, multigoal_slack=5, long_queries="window", context=32) if cls is MaskDP else tiny(cls, multigoal_slack=5)
+    policy = (
+        tiny(cls, multigoal_slack=5, long_queries="window", context=32)
+        if cls is MaskDP
+        else tiny(cls, multigoal_slack=5)
+    )
     batch = {k: np.asarray(v, np.float32)[None] for k, v in obs.items()}
     if cls is MaskDP:
         k = policy.pursued_goal(obs["time_left"])
@@ -338,8 +358,8 @@ def test_query_rows_are_masked_like_acting_queries():
     h = a.sum(1)  # the shown history: actions 0 .. h-1, nothing after
     assert torch.equal(a, torch.arange(T)[None] < h[:, None])
     for r in range(300):
-        assert s[r, :h[r] + 1].all()  # history states and the current state
-        assert 0 <= s[r, h[r] + 1:].sum() <= 2  # at most two goals later
+        assert s[r, : h[r] + 1].all()  # history states and the current state
+        assert 0 <= s[r, h[r] + 1 :].sum() <= 2  # at most two goals later
     goals = s.sum(1) - h - 1
     assert {0, 1, 2} <= set(goals.tolist()) and h.min() == 0 and h.max() == T - 2
     mixed = tiny(MaskDP, query_rows=0.5).model.random_masking(400, T, np.random.default_rng(1))

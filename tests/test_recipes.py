@@ -1,5 +1,6 @@
 """Datasets rebuilt from an expert are byte-identical; suites built from them load by name and
 their goals are reachable states of the same episode."""
+
 from __future__ import annotations
 
 import json
@@ -10,13 +11,14 @@ import numpy as np
 import pytest
 import torch
 
-import envs.suite as suite_mod
-from envs.base import DMControlEnv
+import maskdp_envs.suite as suite_mod
+from maskdp_envs.base import DMControlEnv
 from maskdp_zoo.cli import main as cli
 from maskdp_zoo.data import episode_paths, read_episodes, read_metadata
 from maskdp_zoo.data.recipes import build_dataset
-from maskdp_zoo.experts.td3 import Actor
 from maskdp_zoo.experts.export import export_actor, save_snapshot
+from maskdp_zoo.experts.td3 import Actor
+from maskdp_zoo.hub import write_manifest
 
 
 @pytest.fixture()
@@ -30,6 +32,7 @@ def expert_env(tmp_path, monkeypatch):
     snaps = [save_snapshot(Actor(24, 6), out, s, None) for s in (10, 20)]
     cfg = json.loads((out / "config.json").read_text())
     (out / "config.json").write_text(json.dumps({**cfg, "snapshots": snaps}))
+    write_manifest(out)
     monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(ckpts))
     monkeypatch.setenv("MASKDP_ZOO_DATA", str(tmp_path / "data"))
     monkeypatch.setattr(suite_mod, "BUNDLED_DIR", tmp_path / "suites")
@@ -66,9 +69,11 @@ def test_mixed_dataset_records_its_proportions(expert_env):
     out = build_dataset("walker", "walk", "mixed", episodes=3, root=expert_env / "m", progress=False)
     meta = read_metadata(out)
     shares = {s["policy"]: s["share"] for s in meta["sources"]}
-    assert shares == {"td3-walker-walk/snapshots/actor-step10.safetensors": pytest.approx(1 / 3),
-                      "td3-walker-walk/snapshots/actor-step20.safetensors": pytest.approx(1 / 3),
-                      "random": pytest.approx(1 / 3)}
+    assert shares == {
+        "td3-walker-walk/snapshots/actor-step10.safetensors": pytest.approx(1 / 3),
+        "td3-walker-walk/snapshots/actor-step20.safetensors": pytest.approx(1 / 3),
+        "random": pytest.approx(1 / 3),
+    }
     assert len(episode_paths(out)) == 3
 
 

@@ -1,12 +1,18 @@
 """Suites follow the paper's protocol, load strictly, and envs score them as stated."""
+
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
-from envs.suite import (generate_goal_suite, generate_multigoal_suite, generate_prompt_suite, load_suite,
-                        resolve_suite)
+from maskdp_envs.suite import (
+    generate_goal_suite,
+    generate_multigoal_suite,
+    generate_prompt_suite,
+    load_suite,
+    resolve_suite,
+)
 from maskdp_zoo.data import read_episodes
 
 
@@ -54,9 +60,9 @@ def test_prompt_suite_follows_protocol(eps):
     assert s.horizons == (20, 40, 60) and a["prompt_obs"].shape[1:] == (5, 24)
     i = 3
     ep, st = eps[a["episode"][i]], a["start_index"][i]
-    np.testing.assert_array_equal(a["prompt_obs"][i], ep["observation"][st - 5: st])
-    np.testing.assert_array_equal(a["prompt_action"][i], ep["action"][st - 4: st + 1])  # action taken in each state
-    assert a["reference_return"][i, 1] == pytest.approx(ep["reward"][st + 1: st + 41].sum(), rel=1e-6)
+    np.testing.assert_array_equal(a["prompt_obs"][i], ep["observation"][st - 5 : st])
+    np.testing.assert_array_equal(a["prompt_action"][i], ep["action"][st - 4 : st + 1])  # action taken in each state
+    assert a["reference_return"][i, 1] == pytest.approx(ep["reward"][st + 1 : st + 41].sum(), rel=1e-6)
 
 
 def test_suite_round_trip_and_errors(eps, tmp_path):
@@ -117,7 +123,7 @@ def test_multigoal_env_scored_by_hand_equals_info(suite_paths):
         done = term or trunc
     states = np.stack(states)
     bounds = np.concatenate([[0], deadlines])
-    by_hand = [np.linalg.norm(states[bounds[k]: bounds[k + 1]] - goals[k], axis=1).min() for k in range(5)]
+    by_hand = [np.linalg.norm(states[bounds[k] : bounds[k + 1]] - goals[k], axis=1).min() for k in range(5)]
     np.testing.assert_allclose(info["min_distances"], by_hand, rtol=1e-9)
     assert info["mean_min_distance"] == pytest.approx(np.mean(by_hand))
     assert len(states) == 65
@@ -133,8 +139,12 @@ def test_prompt_env_reward_and_reference(suite_paths):
         total += r
         done = term or trunc
     assert info["step"] == 20 and info["return"] == pytest.approx(total)
-    assert "reference_return" not in gym.make("maskdp/walker-walk-prompt-v0", horizon=33,
-                                              suite=suite_paths[("walker", "walk", "prompt")]).reset(seed=0)[1]
+    assert (
+        "reference_return"
+        not in gym.make(
+            "maskdp/walker-walk-prompt-v0", horizon=33, suite=suite_paths[("walker", "walk", "prompt")]
+        ).reset(seed=0)[1]
+    )
 
 
 def test_reset_seed_picks_entry_deterministically(suite_paths):
@@ -165,18 +175,21 @@ def test_goal_env_start_observation_is_the_simulators(suite_paths):
     np.testing.assert_array_equal(first["observation"], again["observation"])
 
 
-@pytest.mark.parametrize("options,match", [
-    ({"index": 10_000}, "out of range"),
-    ({"index": "3"}, "must be an int"),
-    ({"bogus": 1}, "unknown reset option"),
-    ({"index": 0, "physics": np.zeros(18)}, "not both"),
-    ({"physics": np.zeros(18)}, "lack"),
-    ({"physics": np.zeros(5), "goal": np.zeros(24), "budget": 10}, r"shape \(5,\); expected \(18,\)"),
-    ({"physics": np.zeros(18), "goal": np.zeros(17), "budget": 10}, r"goal has shape \(17,\)"),
-    ({"physics": np.zeros(18), "goal": np.full(24, np.nan), "budget": 10}, "NaN"),
-    ({"physics": np.zeros(18), "goal": np.zeros(24), "budget": 0}, "positive int"),
-    ("index", "must be a dict"),
-])
+@pytest.mark.parametrize(
+    "options,match",
+    [
+        ({"index": 10_000}, "out of range"),
+        ({"index": "3"}, "must be an int"),
+        ({"bogus": 1}, "unknown reset option"),
+        ({"index": 0, "physics": np.zeros(18)}, "not both"),
+        ({"physics": np.zeros(18)}, "lack"),
+        ({"physics": np.zeros(5), "goal": np.zeros(24), "budget": 10}, r"shape \(5,\); expected \(18,\)"),
+        ({"physics": np.zeros(18), "goal": np.zeros(17), "budget": 10}, r"goal has shape \(17,\)"),
+        ({"physics": np.zeros(18), "goal": np.full(24, np.nan), "budget": 10}, "NaN"),
+        ({"physics": np.zeros(18), "goal": np.zeros(24), "budget": 0}, "positive int"),
+        ("index", "must be a dict"),
+    ],
+)
 def test_bad_reset_options_get_clear_errors(suite_paths, options, match):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")]).unwrapped
     with pytest.raises(ValueError, match=match):
@@ -192,7 +205,8 @@ def test_explicit_goal_options_work(suite_paths, episodes_dir):
 
 
 def test_bad_task_and_physics_inputs():
-    from envs.base import DMControlEnv
+    from maskdp_envs.base import DMControlEnv
+
     with pytest.raises(ValueError, match="unknown domain 'dog'"):
         DMControlEnv("dog", "walk")
     with pytest.raises(ValueError, match="unknown task 'fly' for domain 'walker'"):

@@ -1,4 +1,5 @@
 """TD3 expert trainer: learning, determinism, resume, export, clear errors (about a minute on 2 cores)."""
+
 from __future__ import annotations
 
 import csv
@@ -11,21 +12,41 @@ import pytest
 import torch
 
 from maskdp_zoo.experts import ExpertActor, TD3Agent, TD3Config
-from maskdp_zoo.experts.td3 import NStepReplay
+from maskdp_zoo.experts.actor import ACTION_GRID
 from maskdp_zoo.experts.export import evaluate
+from maskdp_zoo.experts.td3 import NStepReplay
 from maskdp_zoo.experts.train import RunConfig, load_checkpoint, save_checkpoint, train
 
 warnings.filterwarnings("ignore", message=".*settotalmass.*")
 
 # A tiny, fast configuration for the plumbing tests (not for learning).
-TINY = dict(hidden_sizes=(32, 32), batch_size=32, learning_starts=200, episode_steps=100, eval_episodes=1,
-            final_eval_episodes=1, refill_steps=100)
+TINY = dict(
+    hidden_sizes=(32, 32),
+    batch_size=32,
+    learning_starts=200,
+    episode_steps=100,
+    eval_episodes=1,
+    final_eval_episodes=1,
+    refill_steps=100,
+)
 
 
 def _run(tmp, task="walker-walk", steps=600, seed=0, **kw):
     domain, t = task.split("-")
-    return RunConfig(domain, t, steps, str(tmp / "run"), str(tmp / "export"), seed=seed, eval_every=300,
-                     checkpoint_every=300, log_every=300, snapshot_at=[300], progress=False, **kw)
+    return RunConfig(
+        domain,
+        t,
+        steps,
+        str(tmp / "run"),
+        str(tmp / "export"),
+        seed=seed,
+        eval_every=300,
+        checkpoint_every=300,
+        log_every=300,
+        snapshot_at=[300],
+        progress=False,
+        **kw,
+    )
 
 
 def _rows(path):
@@ -48,7 +69,7 @@ def test_nstep_replay_sums_rewards_and_bootstraps_through_truncation():
         rb.add(obs[t], np.zeros(1, np.float32), reward=1.0, next_obs=obs[t + 1], terminated=False, truncated=t == 4)
     assert len(rb) == 5
     np.testing.assert_allclose(rb.obs[:5, 0], [0, 1, 2, 3, 4])
-    np.testing.assert_allclose(rb.next_obs[:5, 0], [3, 4, 5, 5, 5])          # n steps ahead, then the last obs
+    np.testing.assert_allclose(rb.next_obs[:5, 0], [3, 4, 5, 5, 5])  # n steps ahead, then the last obs
     np.testing.assert_allclose(rb.reward[:5, 0], [1.75, 1.75, 1.75, 1.5, 1.0])
     np.testing.assert_allclose(rb.discount[:5, 0], [0.125, 0.125, 0.125, 0.25, 0.5])  # truncation: not terminal
     rb.add(obs[0], np.zeros(1, np.float32), 1.0, obs[1], terminated=True, truncated=False)
@@ -57,16 +78,36 @@ def test_nstep_replay_sums_rewards_and_bootstraps_through_truncation():
 
 def test_short_run_beats_random_policy(tmp_path):
     """cheetah-run, 3000 steps with small networks and 200-step episodes; deterministic under the seed."""
-    cfg = dict(hidden_sizes=(64, 64), batch_size=128, learning_starts=500, episode_steps=200, eval_episodes=2,
-               final_eval_episodes=1, actor_lr=1e-3, critic_lr=1e-3)
-    run = RunConfig("cheetah", "run", 3000, str(tmp_path / "run"), str(tmp_path / "export"), seed=0,
-                    eval_every=3000, checkpoint_every=10**9, log_every=1000, progress=False)
+    cfg = dict(
+        hidden_sizes=(64, 64),
+        batch_size=128,
+        learning_starts=500,
+        episode_steps=200,
+        eval_episodes=2,
+        final_eval_episodes=1,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+    )
+    run = RunConfig(
+        "cheetah",
+        "run",
+        3000,
+        str(tmp_path / "run"),
+        str(tmp_path / "export"),
+        seed=0,
+        eval_every=3000,
+        checkpoint_every=10**9,
+        log_every=1000,
+        progress=False,
+    )
     result = train(run, cfg, log=lambda s: None)
     rng = np.random.default_rng(0)
     random_returns = evaluate(lambda o: rng.uniform(-1, 1, 6).astype(np.float32), "cheetah", "run", 2, 1_000_000, 200)
     trained = result.last_eval[0]
-    assert trained > 2.5 * random_returns.mean() and trained > random_returns.mean() + 2.0, \
-        (trained, random_returns.mean())
+    assert trained > 2.5 * random_returns.mean() and trained > random_returns.mean() + 2.0, (
+        trained,
+        random_returns.mean(),
+    )
 
 
 def test_same_seed_same_run(tiny_run, tmp_path):
@@ -91,7 +132,7 @@ def test_resume_continues_step_count_and_appends_logs(tiny_run, tmp_path):
     assert meta["step"] == 1200 and meta["episodes"] > 6
     after = _rows(tmp_path / "run" / "eval.csv")
     assert [r["step"] for r in after] == ["300", "600", "900", "1200"]
-    assert after[:2] == before                                          # appended, not overwritten
+    assert after[:2] == before  # appended, not overwritten
     assert float(after[2]["wall_time_s"]) >= float(before[1]["wall_time_s"])
     assert [r["step"] for r in _rows(tmp_path / "run" / "metrics.csv")] == ["300", "600", "900", "1200"]
     assert len(json.loads((tmp_path / "run" / "run.json").read_text())["sessions"]) == 2
@@ -109,15 +150,26 @@ def test_checkpoint_round_trip_restores_everything(tmp_path):
         rb.add(rng.normal(size=24), rng.uniform(-1, 1, 6), 0.5, rng.normal(size=24), False, False)
     for _ in range(4):
         agent.update(rb.sample(8, agent.generator))
-    save_checkpoint(tmp_path, agent, {"step": 40, "episodes": 0, "domain": "walker", "task": "walk",
-                                      "obs_dim": 24, "action_dim": 6, "td3": cfg.to_dict()})
+    save_checkpoint(
+        tmp_path,
+        agent,
+        {
+            "step": 40,
+            "episodes": 0,
+            "domain": "walker",
+            "task": "walk",
+            "obs_dim": 24,
+            "action_dim": 6,
+            "td3": cfg.to_dict(),
+        },
+    )
     meta, tensors = load_checkpoint(tmp_path)
     other = TD3Agent(24, 6, cfg, seed=99)
     other.load_state(tensors, meta)
     for k, v in agent.state_tensors().items():
         assert torch.equal(v, other.state_tensors()[k]), k
     batch = rb.sample(8, torch.Generator().manual_seed(1))
-    agent.update(batch), other.update(batch)                            # same RNG, same optimiser state
+    agent.update(batch), other.update(batch)  # same RNG, same optimiser state
     assert all(torch.equal(a, b) for a, b in zip(agent.critic.parameters(), other.critic.parameters()))
 
 
@@ -125,19 +177,34 @@ def test_export_loads_and_acts_like_the_in_memory_actor(tiny_run):
     d, result = tiny_run
     export = d / "export"
     cfg = json.loads((export / "config.json").read_text())
-    for key in ("model_type", "domain", "task", "obs_dim", "action_dim", "hidden_sizes", "train_steps",
-                "wall_time_s", "seed", "eval_mean_return", "eval_std_return", "eval_episodes"):
+    for key in (
+        "model_type",
+        "domain",
+        "task",
+        "obs_dim",
+        "action_dim",
+        "hidden_sizes",
+        "train_steps",
+        "wall_time_s",
+        "seed",
+        "eval_mean_return",
+        "eval_std_return",
+        "eval_episodes",
+    ):
         assert key in cfg, key
     assert cfg["model_type"] == "td3-actor" and (cfg["domain"], cfg["task"], cfg["obs_dim"]) == ("walker", "walk", 24)
     assert cfg["eval_kind"] == "final" and "--evaluate-only" in (export / "README.md").read_text()
 
-    latest = ExpertActor.from_dir(export / "latest")                   # the actor at the last step
+    latest = ExpertActor.from_dir(export / "latest")  # the actor at the last step
     assert json.loads((export / "latest" / "config.json").read_text())["train_steps"] == result.step
     obs = np.random.default_rng(0).normal(size=(5, 24)).astype(np.float32)
     with torch.no_grad():
         ref = result.agent.actor(torch.from_numpy(obs)).numpy()
-    np.testing.assert_array_equal(latest.act(obs), ref)
-    np.testing.assert_array_equal(latest.act(obs[0]), result.agent.act(obs[0]))
+    # the exported expert acts in float64 on a 2^-20 grid (the same bits on any CPU): within a grid step of float32
+    np.testing.assert_allclose(latest.act(obs), ref, rtol=0, atol=ACTION_GRID)
+    assert np.all(np.round(latest.act(obs) / ACTION_GRID) * ACTION_GRID == latest.act(obs))
+    np.testing.assert_array_equal(latest.act(obs[0]), latest.act(obs)[0])
+    np.testing.assert_allclose(latest.act(obs[0]), result.agent.act(obs[0]), rtol=0, atol=ACTION_GRID)
     action, state = latest.predict(obs[0], state=None, episode_start=None, deterministic=True)
     assert action.dtype == np.float32 and action.shape == (6,) and state is None
     latest.reset()
@@ -180,12 +247,27 @@ def test_cli_evaluate_only_and_help(tiny_run, tmp_path, capsys):
 
     d, _ = tiny_run
     shutil.copytree(d / "export", tmp_path / "export")
-    assert main(["train-expert", "--evaluate-only", "--export-dir", str(tmp_path / "export"),
-                 "--episodes", "1", "--seed", "0"]) == 0
+    assert (
+        main(
+            [
+                "train-expert",
+                "--evaluate-only",
+                "--export-dir",
+                str(tmp_path / "export"),
+                "--episodes",
+                "1",
+                "--seed",
+                "0",
+            ]
+        )
+        == 0
+    )
     assert "mean return" in capsys.readouterr().out
     assert json.loads((tmp_path / "export" / "config.json").read_text())["eval_episodes"] == 1
-    assert main(["train-expert", "--evaluate-only", "--export-dir", str(tmp_path / "export"), "--task",
-                 "cheetah-run"]) == 2
+    assert (
+        main(["train-expert", "--evaluate-only", "--export-dir", str(tmp_path / "export"), "--task", "cheetah-run"])
+        == 2
+    )
     assert "not cheetah-run" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["train-expert", "--help"])

@@ -1,5 +1,6 @@
 """The zoo pipeline end to end at a tiny scale: experts -> datasets -> four models -> suites ->
 benchmark tables and charts -> a video."""
+
 from __future__ import annotations
 
 import json
@@ -9,14 +10,14 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-import envs.suite as suite_mod
+import maskdp_envs.suite as suite_mod
 import maskdp_zoo
 from maskdp_zoo.cli import main as cli
 from maskdp_zoo.evaluation.plots import all_charts
 from maskdp_zoo.evaluation.report import write
 from maskdp_zoo.evaluation.video import record
-from maskdp_zoo.experts.td3 import Actor
 from maskdp_zoo.experts.export import export_actor
+from maskdp_zoo.experts.td3 import Actor
 from maskdp_zoo.zoo.benchmark import run_benchmark
 from maskdp_zoo.zoo.train import MODEL_TYPES, train_zoo_model
 
@@ -32,8 +33,17 @@ def zoo(tmp_path_factory):
     for task in ("run", "run_backward"):
         export_actor(Actor(17, 6), root / "checkpoints" / f"td3-cheetah-{task}", {"domain": "cheetah", "task": task})
     for model_type in MODEL_TYPES:
-        train_zoo_model(model_type, "cheetah", steps=20, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
-                        run_root=root / "runs", progress=False)
+        train_zoo_model(
+            model_type,
+            "cheetah",
+            steps=20,
+            batch_size=8,
+            lr=1e-3,
+            scale="tiny",
+            episodes=1,
+            run_root=root / "runs",
+            progress=False,
+        )
     assert cli(["collect", "--task", "cheetah", "--dataset", "heldout", "--episodes", "1"]) == 0
     assert cli(["suites", "--task", "cheetah", "--seeds", "0"]) == 0
     yield root
@@ -52,8 +62,9 @@ def test_zoo_checkpoints_are_fp16_with_cards_and_load_by_name(zoo):
 
 
 def test_benchmark_writes_tables_and_charts(zoo, tmp_path):
-    bench = run_benchmark(("cheetah",), seeds=(0,), limit=2, num_envs=2, horizons=(20,), progress=False,
-                          log=lambda *_: None)
+    bench = run_benchmark(
+        ("cheetah",), seeds=(0,), limit=2, num_envs=2, horizons=(20,), progress=False, log=lambda *_: None
+    )
     methods = {(r["kind"], r["method"]) for r in bench["results"]}
     assert ("goal", "MaskDP (closed)") in methods and ("multigoal", "Goal-GPT") in methods
     assert ("prompt", "GPT") in methods and ("prompt", "MaskDP (open)") in methods
@@ -73,6 +84,7 @@ def test_video_is_written_at_the_env_fps(zoo, tmp_path):
     suite = suite_mod.load_suite(zoo / "suites" / "cheetah-run-goal-s0.npz")
     assert info["frames"] == suite.arrays["budget"][0] + 1
     import imageio.v2 as imageio
+
     frames = imageio.mimread(tmp_path / "v.gif")
     assert len(frames) == info["frames"] and np.asarray(frames[0]).shape[:2] == (48, 128)
     with pytest.raises(ValueError, match=".gif or .mp4"):
@@ -80,8 +92,23 @@ def test_video_is_written_at_the_env_fps(zoo, tmp_path):
 
 
 def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_path):
-    argv = ["benchmark", "--domain", "cheetah", "--kind", "goal", "--seeds", "0", "--limit", "2", "--num-envs", "2",
-            "--out", str(tmp_path), "--no-plots", "--update-cards"]
+    argv = [
+        "benchmark",
+        "--domain",
+        "cheetah",
+        "--kind",
+        "goal",
+        "--seeds",
+        "0",
+        "--limit",
+        "2",
+        "--num-envs",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--no-plots",
+        "--update-cards",
+    ]
     assert cli(argv) == 0
     card = (zoo / "checkpoints" / "goal-mlp-cheetah" / "README.md").read_text()
     assert "## Training" in card and "20 steps, batch 8" in card  # the rest of the card is kept
@@ -91,24 +118,39 @@ def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_
     maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
     assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card
     # a second command measuring another kind adds its rows; the goal rows and their command stay
-    argv2 = argv[:argv.index("--kind") + 1] + ["prompt"] + argv[argv.index("--kind") + 2:]
+    argv2 = argv[: argv.index("--kind") + 1] + ["prompt"] + argv[argv.index("--kind") + 2 :]
     assert cli(argv2) == 0
     maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
-    assert f"Printed by `maskdp-zoo {' '.join(argv)}`" in maskdp_card and f"Printed by `maskdp-zoo {' '.join(argv2)}`" in maskdp_card
+    assert (
+        f"Printed by `maskdp-zoo {' '.join(argv)}`" in maskdp_card
+        and f"Printed by `maskdp-zoo {' '.join(argv2)}`" in maskdp_card
+    )
     assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card and "Skill prompting" in maskdp_card
     rows = json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "results.json").read_text())
-    assert {r["kind"] for r in rows} == {"goal", "prompt"} and len(rows) == len({(r["kind"], r["task"], r["method"], r["horizon"]) for r in rows})
+    assert {r["kind"] for r in rows} == {"goal", "prompt"} and len(rows) == len(
+        {(r["kind"], r["task"], r["method"], r["horizon"]) for r in rows}
+    )
 
 
 def test_a_retrained_models_card_drops_the_results_of_its_old_weights(zoo, tmp_path):
     from maskdp_zoo.zoo.cards import update_cards
+
     folder = tmp_path / "goal-mlp-cheetah"
-    kw = dict(batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", export_root=folder,
-              progress=False)
+    kw = dict(
+        batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", export_root=folder, progress=False
+    )
     train_zoo_model("goal-mlp", "cheetah", steps=10, **kw)
-    row = {"model": "goal-mlp-cheetah", "kind": "goal", "task": "cheetah-run", "method": "Goal-MLP", "horizon": None,
-           "seeds": [0], "limit": 2, "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
-           "summary": {"distance": {"mean": 3.0, "std": 0.0}}}
+    row = {
+        "model": "goal-mlp-cheetah",
+        "kind": "goal",
+        "task": "cheetah-run",
+        "method": "Goal-MLP",
+        "horizon": None,
+        "seeds": [0],
+        "limit": 2,
+        "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
+        "summary": {"distance": {"mean": 3.0, "std": 0.0}},
+    }
     update_cards([row], "first command", root=tmp_path)
     (folder / "training.json").unlink()  # forces a re-export of the same weights: their results stay
     train_zoo_model("goal-mlp", "cheetah", steps=10, **kw)
@@ -124,12 +166,31 @@ def test_a_retrained_models_card_drops_the_results_of_its_old_weights(zoo, tmp_p
 
 def test_a_card_drops_the_results_of_acting_fields_its_config_no_longer_has(zoo, tmp_path):
     from maskdp_zoo.zoo.cards import render_card, update_cards
+
     folder = tmp_path / "maskdp-cheetah"
-    train_zoo_model("maskdp", "cheetah", steps=10, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
-                    run_root=tmp_path / "runs", export_root=folder, progress=False)
-    row = {"model": "maskdp-cheetah", "kind": "goal", "task": "cheetah-run", "method": "MaskDP (closed)",
-           "horizon": None, "seeds": [0], "limit": 2, "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
-           "summary": {"distance": {"mean": 3.0, "std": 0.0}}}
+    train_zoo_model(
+        "maskdp",
+        "cheetah",
+        steps=10,
+        batch_size=8,
+        lr=1e-3,
+        scale="tiny",
+        episodes=1,
+        run_root=tmp_path / "runs",
+        export_root=folder,
+        progress=False,
+    )
+    row = {
+        "model": "maskdp-cheetah",
+        "kind": "goal",
+        "task": "cheetah-run",
+        "method": "MaskDP (closed)",
+        "horizon": None,
+        "seeds": [0],
+        "limit": 2,
+        "per_seed": {"0": {"distance": 3.0, "episodes": 2}},
+        "summary": {"distance": {"mean": 3.0, "std": 0.0}},
+    }
     update_cards([row], "first command", root=tmp_path)
     card = (folder / "README.md").read_text()
     assert 'Printed by `first command`, acting with {"goal_history": 0, "goal_slack": 0' in card
@@ -146,6 +207,7 @@ def test_a_card_drops_the_results_of_acting_fields_its_config_no_longer_has(zoo,
 
 def test_replace_section_keeps_the_sections_after_results():
     from maskdp_zoo.zoo.cards import replace_section
+
     card = "# m\n\n## Training\n\nx\n\n## Results\n\nold\n\n## License\n\nMIT\n"
     new = replace_section(card, "## Results\n\nnew\n")
     assert new == "# m\n\n## Training\n\nx\n\n## Results\n\nnew\n\n## License\n\nMIT\n"
@@ -156,14 +218,29 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
     import shutil
 
     from maskdp_zoo.zoo.train import already_exported
+
     out = tmp_path / "gpt-cheetah"
     shutil.copytree(zoo / "checkpoints" / "gpt-cheetah", out)
     card = out / "README.md"
     card.write_text(card.read_text() + "\nmeasured since\n")
     weights = (out / "model.safetensors").read_bytes()
-    again = train_zoo_model("gpt", "cheetah", steps=20, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
-                            run_root=zoo / "runs", export_root=out, progress=False)
-    assert again == out and card.read_text().endswith("measured since\n") and (out / "model.safetensors").read_bytes() == weights
+    again = train_zoo_model(
+        "gpt",
+        "cheetah",
+        steps=20,
+        batch_size=8,
+        lr=1e-3,
+        scale="tiny",
+        episodes=1,
+        run_root=zoo / "runs",
+        export_root=out,
+        progress=False,
+    )
+    assert (
+        again == out
+        and card.read_text().endswith("measured since\n")
+        and (out / "model.safetensors").read_bytes() == weights
+    )
     config = json.loads((out / "config.json").read_text())
     recipe = dict(steps=20, batch_size=8, lr=1e-3, seed=0, scale="tiny")
     assert already_exported(out, config, **recipe)
@@ -171,7 +248,9 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
     assert not already_exported(out, {**config, "width": 64}, **recipe)  # another config retrains
     mdp = json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "config.json").read_text())
     shutil.copytree(zoo / "checkpoints" / "maskdp-cheetah", tmp_path / "maskdp-cheetah")
-    (tmp_path / "maskdp-cheetah" / "config.json").write_text(json.dumps({k: v for k, v in mdp.items() if k != "query_window"}))
+    (tmp_path / "maskdp-cheetah" / "config.json").write_text(
+        json.dumps({k: v for k, v in mdp.items() if k != "query_window"})
+    )
     assert already_exported(tmp_path / "maskdp-cheetah", {**mdp, "goal_slack": 7}, **recipe)  # acting fields and
     # fields added since (at their defaults) need no retraining
     assert not already_exported(tmp_path / "nothing-here", config, **recipe)
@@ -179,9 +258,22 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
 
 def test_the_same_seed_trains_the_same_weights(zoo, tmp_path):
     from safetensors.torch import load_file
-    outs = [train_zoo_model("goal-mlp", "cheetah", steps=5, batch_size=8, lr=1e-3, scale="tiny", episodes=1,
-                            run_root=tmp_path / f"runs{i}", export_root=tmp_path / f"out{i}", progress=False)
-            for i in range(2)]  # the second starts from another global RNG state: the seed must decide
+
+    outs = [
+        train_zoo_model(
+            "goal-mlp",
+            "cheetah",
+            steps=5,
+            batch_size=8,
+            lr=1e-3,
+            scale="tiny",
+            episodes=1,
+            run_root=tmp_path / f"runs{i}",
+            export_root=tmp_path / f"out{i}",
+            progress=False,
+        )
+        for i in range(2)
+    ]  # the second starts from another global RNG state: the seed must decide
     a, b = (load_file(o / "model.safetensors") for o in outs)
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
@@ -189,12 +281,35 @@ def test_the_same_seed_trains_the_same_weights(zoo, tmp_path):
 def test_benchmark_skips_a_domain_without_zoo_models(zoo):
     logs = []
     bench = run_benchmark(("walker",), kinds=("goal",), seeds=(0,), limit=1, progress=False, log=logs.append)
-    assert bench["results"] == [] and "maskdp-walker" in bench["missing"] and logs == ["walker: no zoo model bundled; skipped"]
+    assert (
+        bench["results"] == []
+        and "maskdp-walker" in bench["missing"]
+        and logs == ["walker: no zoo model bundled; skipped"]
+    )
 
 
 def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tmp_path):
-    argv = ["train-zoo", "--domain", "cheetah", "--model", "goal-mlp", "--scale", "tiny", "--steps", "20",
-            "--batch-size", "8", "--lr", "2e-3", "--episodes", "1", "--run-root", str(tmp_path), "--device", "cpu"]
+    argv = [
+        "train-zoo",
+        "--domain",
+        "cheetah",
+        "--model",
+        "goal-mlp",
+        "--scale",
+        "tiny",
+        "--steps",
+        "20",
+        "--batch-size",
+        "8",
+        "--lr",
+        "2e-3",
+        "--episodes",
+        "1",
+        "--run-root",
+        str(tmp_path),
+        "--device",
+        "cpu",
+    ]
     assert cli(argv) == 0
     training = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "training.json").read_text())
     assert training["device"] == "cpu" and training["lr"] == 2e-3
@@ -205,15 +320,45 @@ def test_train_zoo_cli_defaults_to_the_domains_zoo_budget(zoo, tmp_path, monkeyp
     import maskdp_zoo.zoo.train as zoo_train
 
     monkeypatch.setitem(zoo_train.ZOO_STEPS, "cheetah", 7)  # the real budget is tens of thousands of steps
-    argv = ["train-zoo", "--domain", "cheetah", "--model", "goal-mlp", "--scale", "tiny", "--batch-size", "8",
-            "--episodes", "1", "--run-root", str(tmp_path / "r"), "--export-root", str(tmp_path / "x")]
+    argv = [
+        "train-zoo",
+        "--domain",
+        "cheetah",
+        "--model",
+        "goal-mlp",
+        "--scale",
+        "tiny",
+        "--batch-size",
+        "8",
+        "--episodes",
+        "1",
+        "--run-root",
+        str(tmp_path / "r"),
+        "--export-root",
+        str(tmp_path / "x"),
+    ]
     assert cli(argv) == 0
     assert json.loads((tmp_path / "x" / "goal-mlp-cheetah" / "training.json").read_text())["steps"] == 7
 
 
 def test_train_zoo_set_trains_a_variant_apart_from_the_zoo(zoo, tmp_path):
-    argv = ["train-zoo", "--domain", "cheetah", "--model", "maskdp", "--scale", "tiny", "--steps", "10",
-            "--batch-size", "8", "--episodes", "1", "--set", '{"loss": "masked"}']
+    argv = [
+        "train-zoo",
+        "--domain",
+        "cheetah",
+        "--model",
+        "maskdp",
+        "--scale",
+        "tiny",
+        "--steps",
+        "10",
+        "--batch-size",
+        "8",
+        "--episodes",
+        "1",
+        "--set",
+        '{"loss": "masked"}',
+    ]
     for extra in ([], ["--export-root", str(tmp_path / "x")], ["--run-root", str(tmp_path / "r")]):
         with pytest.raises(SystemExit, match="own --run-root"):  # it would resume or replace the zoo's model
             cli(argv + extra)

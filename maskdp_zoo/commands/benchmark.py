@@ -9,24 +9,33 @@ expert's return. Every method gets the same budget. Examples:
   maskdp-zoo benchmark --domain walker --kind goal
   maskdp-zoo benchmark --small --update-cards   # also write each model's results into its card
 """
+
 from __future__ import annotations
 
 
 def add_arguments(p):
-    from envs.tasks import TASKS
+    from maskdp_envs.tasks import TASKS
 
     p.add_argument("--domain", nargs="+", default=list(TASKS), choices=list(TASKS))
-    p.add_argument("--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"])
+    p.add_argument(
+        "--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"]
+    )
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
     p.add_argument("--horizon", type=int, nargs="+", default=[20, 40, 60], help="prompt horizons (default: 20 40 60)")
-    p.add_argument("--small", action="store_true",
-                   help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)")
+    p.add_argument(
+        "--small",
+        action="store_true",
+        help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)",
+    )
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--out", default="results")
     p.add_argument("--no-plots", action="store_true")
-    p.add_argument("--update-cards", action="store_true",
-                   help="write each evaluated model's results, with this command, into its model card")
+    p.add_argument(
+        "--update-cards",
+        action="store_true",
+        help="write each evaluated model's results, with this command, into its model card",
+    )
 
 
 def run(args) -> int:
@@ -40,13 +49,16 @@ def run(args) -> int:
     seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)
     bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs, horizons=horizons)
     if not bench["results"]:
-        print(f"no zoo models to benchmark (missing: {', '.join(bench['missing'])}); train them with "
-              "`maskdp-zoo train-zoo --domain <domain>`")
+        print(
+            f"no zoo models to benchmark (missing: {', '.join(bench['missing'])}); train them with "
+            "`maskdp-zoo train-zoo --domain <domain>`"
+        )
         return 1
     out = Path(args.out)
     js, md = write(bench["results"], out, stem="benchmark")
-    atomic_write_text(out / "benchmark_meta.json", json.dumps({k: v for k, v in bench.items() if k != "results"},
-                                                              indent=2) + "\n")
+    atomic_write_text(
+        out / "benchmark_meta.json", json.dumps({k: v for k, v in bench.items() if k != "results"}, indent=2) + "\n"
+    )
     charts = [] if args.no_plots else _charts(bench["results"], out)
     print(md.read_text())
     if args.update_cards:
@@ -64,7 +76,7 @@ def _charts(results, out):
     import importlib.util
 
     if importlib.util.find_spec("matplotlib") is None:
-        print("matplotlib is not installed, so no PNG charts were drawn; `pip install -e \".[bench]\"` adds it")
+        print('matplotlib is not installed, so no PNG charts were drawn; `pip install -e ".[bench]"` adds it')
         return []
     from maskdp_zoo.evaluation.plots import all_charts
 

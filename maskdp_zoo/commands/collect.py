@@ -12,6 +12,7 @@ Two uses:
 
 Datasets land in $MASKDP_ZOO_DATA (default ~/.cache/maskdp-zoo/datasets)/<domain>-<task>/<kind>.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,13 +23,24 @@ from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
 
 def add_arguments(p):
     p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
-    p.add_argument("--dataset", choices=["near-expert", "heldout", "mixed"],
-                   help="build one of the zoo's datasets from the committed expert")
-    p.add_argument("--root", default=None, help="dataset root (default: $MASKDP_ZOO_DATA or ~/.cache/maskdp-zoo/datasets)")
+    p.add_argument(
+        "--dataset",
+        choices=["near-expert", "heldout", "mixed"],
+        help="build one of the zoo's datasets from the committed expert",
+    )
+    p.add_argument(
+        "--root", default=None, help="dataset root (default: $MASKDP_ZOO_DATA or ~/.cache/maskdp-zoo/datasets)"
+    )
     p.add_argument("--policy", default="random", help="without --dataset: 'random' or an exported expert directory")
-    p.add_argument("--episodes", type=int, default=None,
-                   help="1000-step episodes (default: near-expert 200, heldout 20, mixed 200; else 10)")
-    p.add_argument("--noise", type=float, default=0.0, help="without --dataset: std of Gaussian action noise (default 0)")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="1000-step episodes (default: near-expert 200, heldout 20, mixed 200; else 10)",
+    )
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="without --dataset: std of Gaussian action noise (default 0)"
+    )
     p.add_argument("--seed", type=int, default=0, help="without --dataset: episode e is reset with seed+e (default 0)")
     p.add_argument("--start-index", type=int, default=0, help="without --dataset: index of the first episode file")
     p.add_argument("--out", default=None, help="without --dataset: output directory")
@@ -45,22 +57,47 @@ def run(args) -> int:
     if args.dataset:
         for domain, task in args.task:
             out = build_dataset(domain, task, args.dataset, episodes=args.episodes, root=args.root)
-            print(json.dumps({"task": f"{domain}-{task}", "dataset": args.dataset, "out": str(out),
-                              "seconds": round(time.time() - t0, 1)}))
+            print(
+                json.dumps(
+                    {
+                        "task": f"{domain}-{task}",
+                        "dataset": args.dataset,
+                        "out": str(out),
+                        "seconds": round(time.time() - t0, 1),
+                    }
+                )
+            )
         return 0
     if len(args.task) != 1 or not args.out:
         raise SystemExit("without --dataset, give one <domain>-<task> and --out")
-    (domain, task), = args.task
+    ((domain, task),) = args.task
     policy = args.policy
     if policy != "random":
         from maskdp_zoo.experts.actor import ExpertActor
 
         policy = ExpertActor.from_dir(policy)
     episodes = 10 if args.episodes is None else args.episodes
-    paths = collect(gym.make(f"maskdp/{domain}-{task}-v0"), policy, episodes, args.noise, args.seed, args.out,
-                    start_index=args.start_index)
-    write_metadata(args.out, {"format_version": 1, "domain": domain, "task": task, "policy": args.policy,
-                              "action_noise": args.noise, "seed": args.seed, "episodes": len(paths),
-                              "start_index": args.start_index})
+    paths = collect(
+        gym.make(f"maskdp/{domain}-{task}-v0"),
+        policy,
+        episodes,
+        args.noise,
+        args.seed,
+        args.out,
+        start_index=args.start_index,
+    )
+    write_metadata(
+        args.out,
+        {
+            "format_version": 1,
+            "domain": domain,
+            "task": task,
+            "policy": args.policy,
+            "action_noise": args.noise,
+            "seed": args.seed,
+            "episodes": len(paths),
+            "start_index": args.start_index,
+        },
+    )
     print(json.dumps({"episodes": len(paths), "out": args.out, "seconds": round(time.time() - t0, 1)}))
     return 0

@@ -1,10 +1,11 @@
 """Argument helpers shared by subcommands."""
+
 from __future__ import annotations
 
 import argparse
 import json
 
-from envs.tasks import TASKS, check_task
+from maskdp_envs.tasks import TASKS, check_task
 
 
 def parse_task(value: str) -> tuple[str, str]:

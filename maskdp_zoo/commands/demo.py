@@ -3,6 +3,7 @@
 Runs on real dm-control physics in a temporary directory; prints, per env kind, the score of
 uniform random actions (the floor any trained policy must beat).
 """
+
 from __future__ import annotations
 
 import json
@@ -24,7 +25,7 @@ def run(args) -> int:
     import gymnasium as gym
 
     import maskdp_zoo  # noqa: F401
-    from envs.suite import GENERATORS
+    from maskdp_envs.suite import GENERATORS
     from maskdp_zoo.data import collect, read_episodes
 
     domain, task = args.task
@@ -43,11 +44,22 @@ def run(args) -> int:
                 while not done:
                     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
                     done = terminated or truncated
-                scores.append(info[{"goal": "min_distance", "multigoal": "mean_min_distance", "prompt": "return"}[kind]])
-            metric = {"goal": "min L2 distance", "multigoal": "mean per-goal min L2 distance",
-                      "prompt": "return over 60 steps"}[kind]
-            out[kind] = {"metric": metric, "random_policy_mean": round(float(np.mean(scores)), 3), "trials": args.trials}
-            print(f"maskdp/{domain}-{task}-{kind}-v0: random policy {metric} = {np.mean(scores):.3f} "
-                  f"over {args.trials} suite entries (seed {args.seed})")
+                scores.append(
+                    info[{"goal": "min_distance", "multigoal": "mean_min_distance", "prompt": "return"}[kind]]
+                )
+            metric = {
+                "goal": "min L2 distance",
+                "multigoal": "mean per-goal min L2 distance",
+                "prompt": "return over 60 steps",
+            }[kind]
+            out[kind] = {
+                "metric": metric,
+                "random_policy_mean": round(float(np.mean(scores)), 3),
+                "trials": args.trials,
+            }
+            print(
+                f"maskdp/{domain}-{task}-{kind}-v0: random policy {metric} = {np.mean(scores):.3f} "
+                f"over {args.trials} suite entries (seed {args.seed})"
+            )
     print(json.dumps(out))
     return 0

@@ -6,6 +6,7 @@ Examples:
   maskdp-zoo eval --model random --task cheetah-run --kind goal --seeds 0 --limit 50
   maskdp-zoo eval --model maskdp-walker --task walker-run --set '{"goal_slack": 0}'   # acting fields
 """
+
 from __future__ import annotations
 
 import json
@@ -18,12 +19,20 @@ def add_arguments(p):
     p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
     p.add_argument("--kind", nargs="+", default=["goal"], choices=["goal", "multigoal", "prompt"])
     p.add_argument("--mode", choices=["closed-loop", "open-loop"], default=None, help="MaskDP execution mode")
-    p.add_argument("--set", default=None, metavar="JSON",
-                   help='config fields to override at load time, e.g. \'{"goal_slack": 0}\' (acting fields)')
+    p.add_argument(
+        "--set",
+        default=None,
+        metavar="JSON",
+        help="config fields to override at load time, e.g. '{\"goal_slack\": 0}' (acting fields)",
+    )
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
     p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
-    p.add_argument("--start", type=int, default=0,
-                   help="skip the suite's first entries: evaluate entries START .. START + LIMIT - 1 (default: 0)")
+    p.add_argument(
+        "--start",
+        type=int,
+        default=0,
+        help="skip the suite's first entries: evaluate entries START .. START + LIMIT - 1 (default: 0)",
+    )
     p.add_argument("--horizon", type=int, nargs="+", default=[60], help="prompt horizons (default: 60)")
     p.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector env (default: 16)")
     p.add_argument("--threads", type=int, default=None, help="torch threads")
@@ -32,7 +41,7 @@ def add_arguments(p):
 
 def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, overrides: dict | None = None):
     import maskdp_zoo
-    from envs.tasks import TASKS, task_spec
+    from maskdp_envs.tasks import TASKS, task_spec
     from maskdp_zoo.evaluation import RandomPolicy
 
     fields = {**(overrides or {}), **({"mode": mode} if mode else {})}  # --mode wins over --set's mode
@@ -57,9 +66,17 @@ def run(args) -> int:
     method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
     results = []
     for kind in args.kind:
-        for h in (args.horizon if kind == "prompt" else [None]):
-            r = evaluate(policy, f"{domain}-{task}", kind, seeds=args.seeds, num_envs=args.num_envs,
-                         limit=args.limit, horizon=h or 60, start=args.start)
+        for h in args.horizon if kind == "prompt" else [None]:
+            r = evaluate(
+                policy,
+                f"{domain}-{task}",
+                kind,
+                seeds=args.seeds,
+                num_envs=args.num_envs,
+                limit=args.limit,
+                horizon=h or 60,
+                start=args.start,
+            )
             results.append({**r, "method": method})
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
     print(markdown(results))

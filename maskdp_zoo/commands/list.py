@@ -1,4 +1,5 @@
 """List the bundled checkpoints (name, model type, domain, task)."""
+
 from __future__ import annotations
 
 import json

@@ -8,6 +8,7 @@ suites that the goal, multigoal and prompt envs load by name:
   maskdp-zoo suites --task walker                      # all walker tasks, seeds 0 1 2
   maskdp-zoo suites --task walker-walk --episodes my/heldout --out my-suites
 """
+
 from __future__ import annotations
 
 from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
@@ -18,17 +19,26 @@ def add_arguments(p):
     p.add_argument("--episodes", default=None, help="directory of held-out episodes (default: the heldout dataset)")
     p.add_argument("--root", default=None, help="dataset root for the default heldout dataset")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
-    p.add_argument("--kinds", nargs="+", default=["goal", "multigoal", "prompt"],
-                   choices=["goal", "multigoal", "prompt"], help="which suites (default: all three)")
+    p.add_argument(
+        "--kinds",
+        nargs="+",
+        default=["goal", "multigoal", "prompt"],
+        choices=["goal", "multigoal", "prompt"],
+        help="which suites (default: all three)",
+    )
     p.add_argument("--out", default=None, help="output directory (default: the bundled envs/suites)")
-    p.add_argument("--reference", choices=["expert", "data"], default="expert",
-                   help="prompt reference return: the committed expert's deterministic rollout from the prompt's "
-                        "start state (default), or the held-out episode's own return")
+    p.add_argument(
+        "--reference",
+        choices=["expert", "data"],
+        default="expert",
+        help="prompt reference return: the committed expert's deterministic rollout from the prompt's "
+        "start state (default), or the held-out episode's own return",
+    )
 
 
 def run(args) -> int:
-    from envs.suite import BUNDLED_DIR, GENERATORS, suite_name
-    from envs.tasks import task_spec
+    from maskdp_envs.suite import BUNDLED_DIR, GENERATORS, suite_name
+    from maskdp_envs.tasks import task_spec
     from maskdp_zoo.data import read_episodes, read_metadata
     from maskdp_zoo.data.recipes import dataset_dir
 
@@ -45,9 +55,12 @@ def run(args) -> int:
                 suite = GENERATORS[kind](episodes, domain, task, seed=seed)
                 if kind == "prompt" and args.reference == "expert":
                     _use_expert_reference(suite, domain, task)
-                suite.meta["source"] = {"dataset": meta.get("kind", str(src)), "num_episodes": len(episodes),
-                                        "policies": [s.get("policy") for s in meta.get("sources", [])],
-                                        "dataset_seed": meta.get("seed")}
+                suite.meta["source"] = {
+                    "dataset": meta.get("kind", str(src)),
+                    "num_episodes": len(episodes),
+                    "policies": [s.get("policy") for s in meta.get("sources", [])],
+                    "dataset_seed": meta.get("seed"),
+                }
                 path = suite.save(f"{out}/{suite_name(domain, task, kind, seed)}.npz")
                 print(f"{path}: {len(suite)} {kind} entries from {len(episodes)} episodes")
     return 0

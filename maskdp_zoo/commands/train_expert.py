@@ -12,6 +12,7 @@ Examples:
   maskdp-zoo train-expert --task walker-stand --steps 400000     # resume, continue to 400k
   maskdp-zoo train-expert --evaluate-only --export-dir checkpoints/td3-walker-stand --episodes 10 --seed 0
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,7 +26,9 @@ def _int_list(value: str) -> list[int]:
     try:
         out = [int(float(v)) for v in value.replace(" ", "").split(",") if v]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated integers, e.g. 50000,150000; got {value!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, e.g. 50000,150000; got {value!r}"
+        ) from None
     if any(v < 1 for v in out):
         raise argparse.ArgumentTypeError(f"values must be positive; got {value!r}")
     return out
@@ -45,10 +48,25 @@ def _steps(value: str) -> int:
 
 
 # TD3Config field -> argparse type (help comes from the field docstrings in td3.py)
-_HYPER_TYPES = {"hidden_sizes": _int_list, "actor_lr": float, "critic_lr": float, "batch_size": int, "discount": float,
-                "n_step": int, "tau": float, "policy_noise": float, "noise_clip": float, "policy_delay": int,
-                "exploration_noise": float, "learning_starts": int, "buffer_size": int, "refill_steps": int,
-                "episode_steps": int, "eval_episodes": int, "final_eval_episodes": int}
+_HYPER_TYPES = {
+    "hidden_sizes": _int_list,
+    "actor_lr": float,
+    "critic_lr": float,
+    "batch_size": int,
+    "discount": float,
+    "n_step": int,
+    "tau": float,
+    "policy_noise": float,
+    "noise_clip": float,
+    "policy_delay": int,
+    "exploration_noise": float,
+    "learning_starts": int,
+    "buffer_size": int,
+    "refill_steps": int,
+    "episode_steps": int,
+    "eval_episodes": int,
+    "final_eval_episodes": int,
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -56,26 +74,45 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     g = p.add_argument_group("run")
     g.add_argument("--task", type=parse_task, help=TASK_HELP + " (required for training)")
-    g.add_argument("--steps", type=_steps, default=1_000_000,
-                   help="total env steps to train to; a resumed run continues to this total (default: 1000000; 250k ok)")
+    g.add_argument(
+        "--steps",
+        type=_steps,
+        default=1_000_000,
+        help="total env steps to train to; a resumed run continues to this total (default: 1000000; 250k ok)",
+    )
     g.add_argument("--run-dir", help="logs and checkpoints (default: runs/experts/td3-<domain>-<task>)")
     g.add_argument("--export-dir", help="exported expert (default: checkpoints/td3-<domain>-<task>)")
-    g.add_argument("--seed", type=int, default=0,
-                   help="training seed; with --evaluate-only, episode j is reset with seed+j (default: 0)")
+    g.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="training seed; with --evaluate-only, episode j is reset with seed+j (default: 0)",
+    )
     g.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: 1)")
-    g.add_argument("--eval-every", type=_steps, default=10_000, help="steps between evaluations/exports (default: 10000)")
+    g.add_argument(
+        "--eval-every", type=_steps, default=10_000, help="steps between evaluations/exports (default: 10000)"
+    )
     g.add_argument("--checkpoint-every", type=_steps, default=25_000, help="steps between checkpoints (default: 25000)")
     g.add_argument("--log-every", type=_steps, default=5_000, help="steps between metrics.csv rows (default: 5000)")
-    g.add_argument("--snapshot-at", type=_int_list,
-                   help="comma-separated steps at which fp16 actor snapshots are kept (default: 10%%,30%%,60%% of "
-                        "--steps, on evaluation steps)")
-    g.add_argument("--stop-at-return", type=float,
-                   help="stop once a periodic evaluation reaches this mean return and a confirming "
-                        "--final-eval-episodes x 1000-step measurement does too")
+    g.add_argument(
+        "--snapshot-at",
+        type=_int_list,
+        help="comma-separated steps at which fp16 actor snapshots are kept (default: 10%%,30%%,60%% of "
+        "--steps, on evaluation steps)",
+    )
+    g.add_argument(
+        "--stop-at-return",
+        type=float,
+        help="stop once a periodic evaluation reaches this mean return and a confirming "
+        "--final-eval-episodes x 1000-step measurement does too",
+    )
     g.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     g = p.add_argument_group("measure an exported expert")
-    g.add_argument("--evaluate-only", action="store_true",
-                   help="no training: evaluate --export-dir, print mean ± std, update its config.json and README.md")
+    g.add_argument(
+        "--evaluate-only",
+        action="store_true",
+        help="no training: evaluate --export-dir, print mean ± std, update its config.json and README.md",
+    )
     g.add_argument("--episodes", type=int, default=10, help="episodes for --evaluate-only (default: 10)")
     g = p.add_argument_group("TD3 hyperparameters (a fresh run uses the default; a resumed run its checkpoint's)")
     docs = config_field_docs()
@@ -83,8 +120,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     for name, typ in _HYPER_TYPES.items():
         default = getattr(defaults, name)
         shown = ",".join(map(str, default)) if isinstance(default, tuple) else default
-        g.add_argument("--" + name.replace("_", "-"), dest=name, type=typ, default=None,
-                       help=f"{docs.get(name, '')} (default: {shown})".replace("%", "%%"))
+        g.add_argument(
+            "--" + name.replace("_", "-"),
+            dest=name,
+            type=typ,
+            default=None,
+            help=f"{docs.get(name, '')} (default: {shown})".replace("%", "%%"),
+        )
 
 
 def run(args) -> int:
@@ -97,14 +139,24 @@ def run(args) -> int:
 
     domain, task = args.task
     snapshots = args.snapshot_at if args.snapshot_at is not None else default_snapshots(args.steps, args.eval_every)
-    run_cfg = RunConfig(domain=domain, task=task, steps=args.steps,
-                        run_dir=args.run_dir or default_run_dir(domain, task),
-                        export_dir=args.export_dir or default_export_dir(domain, task),
-                        seed=args.seed, threads=args.threads, eval_every=args.eval_every,
-                        checkpoint_every=args.checkpoint_every, log_every=args.log_every, snapshot_at=snapshots,
-                        stop_at_return=args.stop_at_return, progress=not args.no_progress,
-                        command="maskdp-zoo " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-                        if sys.argv and sys.argv[0].endswith(("maskdp-zoo", "cli.py")) else "")
+    run_cfg = RunConfig(
+        domain=domain,
+        task=task,
+        steps=args.steps,
+        run_dir=args.run_dir or default_run_dir(domain, task),
+        export_dir=args.export_dir or default_export_dir(domain, task),
+        seed=args.seed,
+        threads=args.threads,
+        eval_every=args.eval_every,
+        checkpoint_every=args.checkpoint_every,
+        log_every=args.log_every,
+        snapshot_at=snapshots,
+        stop_at_return=args.stop_at_return,
+        progress=not args.no_progress,
+        command="maskdp-zoo " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        if sys.argv and sys.argv[0].endswith(("maskdp-zoo", "cli.py"))
+        else "",
+    )
     overrides = {name: getattr(args, name) for name in _HYPER_TYPES}
     try:
         result = train(run_cfg, overrides, handle_signals=True)
@@ -130,7 +182,9 @@ def _evaluate_only(args) -> int:
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
-          f"1000-step episodes (seeds {args.seed}..{args.seed + args.episodes - 1}); "
-          f"returns {[round(float(r), 1) for r in returns]}")
+    print(
+        f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
+        f"1000-step episodes (seeds {args.seed}..{args.seed + args.episodes - 1}); "
+        f"returns {[round(float(r), 1) for r in returns]}"
+    )
     return 0

@@ -10,6 +10,7 @@ model card to checkpoints/<model>-<domain>. Examples:
   maskdp-zoo train-zoo --domain walker --model maskdp --set '{"loss": "masked"}' \
       --run-root runs/variants --export-root runs/variants/export    # a variant, kept apart from the zoo
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -29,31 +30,46 @@ def step_list(text: str) -> list[int]:
 
 
 def add_arguments(p):
-    from envs.tasks import TASKS
+    from maskdp_envs.tasks import TASKS
     from maskdp_zoo.zoo.train import MODEL_TYPES
 
     p.add_argument("--domain", required=True, choices=list(TASKS))
     p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
     p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
-    p.add_argument("--steps", type=int, default=None,
-                   help="training steps (default: the zoo's budget for the domain, 80000 for walker and "
-                        "40000 for cheetah and quadruped)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="training steps (default: the zoo's budget for the domain, 80000 for walker and "
+        "40000 for cheetah and quadruped)",
+    )
     p.add_argument("--batch-size", type=int, default=64)
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--episodes", type=int, default=None, help="near-expert episodes per task if they must be built")
     p.add_argument("--data-root", default=None)
     p.add_argument("--run-root", default="runs/zoo")
-    p.add_argument("--export-root", default=None,
-                   help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)")
+    p.add_argument(
+        "--export-root",
+        default=None,
+        help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)",
+    )
     p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
-    p.add_argument("--snapshot-at", type=step_list, default=[],
-                   help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
-                        "(for learning curves), e.g. 5000,10000")
+    p.add_argument(
+        "--snapshot-at",
+        type=step_list,
+        default=[],
+        help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
+        "(for learning curves), e.g. 5000,10000",
+    )
     p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
-    p.add_argument("--set", default=None, metavar="JSON",
-                   help='config fields over the preset, e.g. \'{"loss": "masked"}\'; with --model naming one '
-                        'model type. Pair it with its own --run-root and --export-root, so the zoo is left as it is')
+    p.add_argument(
+        "--set",
+        default=None,
+        metavar="JSON",
+        help='config fields over the preset, e.g. \'{"loss": "masked"}\'; with --model naming one '
+        "model type. Pair it with its own --run-root and --export-root, so the zoo is left as it is",
+    )
 
 
 def run(args) -> int:
@@ -66,18 +82,33 @@ def run(args) -> int:
     if fields and len(args.model) != 1:
         raise SystemExit(f"--set sets fields of one model type's config; name one with --model (got {args.model})")
     if fields and (args.export_root is None or Path(args.run_root) == Path("runs/zoo")):
-        raise SystemExit("--set trains a variant: give it its own --run-root (not runs/zoo, whose runs it would "
-                         "resume) and an --export-root (not checkpoints/, whose models it would replace)")
+        raise SystemExit(
+            "--set trains a variant: give it its own --run-root (not runs/zoo, whose runs it would "
+            "resume) and an --export-root (not checkpoints/, whose models it would replace)"
+        )
 
     if args.threads:
         torch.set_num_threads(args.threads)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     for model_type in args.model:
         steps = ZOO_STEPS[args.domain] if args.steps is None else args.steps
-        out = train_zoo_model(model_type, args.domain, steps, args.batch_size, args.lr, seed=args.seed,
-                              scale=args.scale, data_root=args.data_root, episodes=args.episodes,
-                              run_root=args.run_root, device=device, snapshot_at=args.snapshot_at,
-                              export_root=None if args.export_root is None else
-                              Path(args.export_root) / zoo_name(model_type, args.domain), **fields)
+        out = train_zoo_model(
+            model_type,
+            args.domain,
+            steps,
+            args.batch_size,
+            args.lr,
+            seed=args.seed,
+            scale=args.scale,
+            data_root=args.data_root,
+            episodes=args.episodes,
+            run_root=args.run_root,
+            device=device,
+            snapshot_at=args.snapshot_at,
+            export_root=None
+            if args.export_root is None
+            else Path(args.export_root) / zoo_name(model_type, args.domain),
+            **fields,
+        )
         print(f"exported {out}")
     return 0

@@ -4,6 +4,7 @@ beside the scene, or prompting. Examples:
   maskdp-zoo video --model maskdp-walker --task walker-walk --kind goal --index 3 --out walker.gif
   maskdp-zoo video --model td3-cheetah-run --task cheetah-run --kind prompt --out cheetah.mp4
 """
+
 from __future__ import annotations
 
 from maskdp_zoo.commands.common import TASK_HELP, parse_task
@@ -30,7 +31,17 @@ def run(args) -> int:
 
     domain, task = args.task
     policy = load_policy(args.model, domain, args.mode)
-    info = record(policy, domain, task, args.kind, args.out, index=args.index, suite=args.suite,
-                  horizon=args.horizon, width=args.width, height=args.height)
+    info = record(
+        policy,
+        domain,
+        task,
+        args.kind,
+        args.out,
+        index=args.index,
+        suite=args.suite,
+        horizon=args.horizon,
+        width=args.width,
+        height=args.height,
+    )
     print(json.dumps(info))
     return 0

@@ -1,4 +1,5 @@
 """`collect`: roll a policy out in a task env and write ExoRL-format episodes."""
+
 from __future__ import annotations
 
 import os
@@ -25,8 +26,16 @@ def as_action_fn(policy: Any) -> Callable[[np.ndarray], np.ndarray]:
     raise TypeError(f"policy must be callable, have act() or predict(), or be 'random'; got {type(policy).__name__}")
 
 
-def collect(env: gym.Env | str, policy: Any, episodes: int, action_noise: float, seed: int,
-            out_dir: str | os.PathLike, start_index: int = 0, progress: bool = True) -> list[Path]:
+def collect(
+    env: gym.Env | str,
+    policy: Any,
+    episodes: int,
+    action_noise: float,
+    seed: int,
+    out_dir: str | os.PathLike,
+    start_index: int = 0,
+    progress: bool = True,
+) -> list[Path]:
     """Roll out `episodes` full episodes and write one `episode_{idx}_{len}.npz` each.
 
     Episode e is reset with seed `seed + e`, and exploration noise N(0, action_noise) per
@@ -43,13 +52,20 @@ def collect(env: gym.Env | str, policy: Any, episodes: int, action_noise: float,
     act = as_action_fn(policy)
     space = env.action_space
     paths = []
-    bar = tqdm(total=episodes, desc=f"collect {env.spec.id if env.spec else ''}".strip(), unit="ep", disable=not progress)
+    bar = tqdm(
+        total=episodes, desc=f"collect {env.spec.id if env.spec else ''}".strip(), unit="ep", disable=not progress
+    )
     for e in range(episodes):
         idx = start_index + e
         rng = np.random.default_rng([seed, idx])
         obs, info = env.reset(seed=seed + idx)
-        rows = {"observation": [obs], "action": [np.zeros(space.shape, np.float32)], "reward": [0.0],
-                "discount": [1.0], "physics": [info["physics"]]}
+        rows = {
+            "observation": [obs],
+            "action": [np.zeros(space.shape, np.float32)],
+            "reward": [0.0],
+            "discount": [1.0],
+            "physics": [info["physics"]],
+        }
         done = False
         while not done:
             if act is None:
@@ -60,8 +76,13 @@ def collect(env: gym.Env | str, policy: Any, episodes: int, action_noise: float,
                     a = a + rng.normal(0.0, action_noise, size=a.shape).astype(np.float32)
             a = np.clip(a, space.low, space.high).astype(np.float32)
             obs, reward, terminated, truncated, info = env.step(a)
-            for k, v in (("observation", obs), ("action", a), ("reward", reward),
-                         ("discount", info.get("discount", 1.0)), ("physics", info["physics"])):
+            for k, v in (
+                ("observation", obs),
+                ("action", a),
+                ("reward", reward),
+                ("discount", info.get("discount", 1.0)),
+                ("physics", info["physics"]),
+            ):
                 rows[k].append(v)
             done = terminated or truncated
         episode = {

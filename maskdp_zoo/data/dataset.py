@@ -5,8 +5,10 @@ A window of T steps pairs each state with the action taken in it (ExoRL indexing
     actions = action[i : i+T]              # [T, A]
 for i in 1 .. L-T+1. Several directories (a domain's tasks) concatenate into one dataset.
 """
+
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,8 +35,9 @@ class Stats:
 class TrajectoryDataset:
     """Episodes of one domain held as arrays: `states[e]` [L+1, D], `actions[e]` [L+1, A]."""
 
-    def __init__(self, episodes: Sequence[dict], task_ids: Sequence[int] | None = None,
-                 task_names: Sequence[str] = ("task",)):
+    def __init__(
+        self, episodes: Sequence[dict], task_ids: Sequence[int] | None = None, task_names: Sequence[str] = ("task",)
+    ):
         if not episodes:
             raise ValueError("a TrajectoryDataset needs at least one episode")
         self.states = [np.asarray(ep["observation"], np.float32) for ep in episodes]
@@ -43,14 +46,44 @@ class TrajectoryDataset:
         dims = {(s.shape[1], a.shape[1]) for s, a in zip(self.states, self.actions)}
         if len(dims) != 1:
             raise ValueError(f"episodes mix observation/action sizes {sorted(dims)}; a dataset holds one domain")
-        (self.obs_dim, self.action_dim), = dims
+        ((self.obs_dim, self.action_dim),) = dims
         self.task_ids = np.zeros(len(episodes), np.int64) if task_ids is None else np.asarray(task_ids, np.int64)
         self.task_names = list(task_names)
         self.lengths = np.array([len(s) - 1 for s in self.states])  # steps per episode
 
+    def check_values(self, action_bound: float = 1.0) -> None:
+        """Raise a ValueError naming the episode if a state or action is NaN/inf, or an action
+        lies outside [-action_bound, action_bound] (dm-control's action space)."""
+        for e, (s, a) in enumerate(zip(self.states, self.actions)):
+            if not np.isfinite(s).all():
+                raise ValueError(
+                    f"episode {e} has non-finite observations (step {int(np.argwhere(~np.isfinite(s))[0, 0])})"
+                )
+            if not np.isfinite(a).all():
+                raise ValueError(f"episode {e} has non-finite actions (step {int(np.argwhere(~np.isfinite(a))[0, 0])})")
+            if np.abs(a).max(initial=0.0) > action_bound * (1 + 1e-6):
+                raise ValueError(
+                    f"episode {e} has actions up to {np.abs(a).max():.3g}, outside the action space "
+                    f"[-{action_bound}, {action_bound}]"
+                )
+
+    def fingerprint(self) -> str:
+        """sha256 over every episode's states and actions (and the task ids): what a resumed run
+        checks it is still training on."""
+        h = hashlib.sha256()
+        for s, a, t in zip(self.states, self.actions, self.task_ids):
+            h.update(np.asarray(s.shape, np.int64).tobytes() + np.int64(t).tobytes())
+            h.update(np.ascontiguousarray(s).tobytes())
+            h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
+
     @classmethod
-    def from_directories(cls, directories: Sequence[str | os.PathLike] | str | os.PathLike,
-                         limit: int | None = None, names: Sequence[str] | None = None) -> "TrajectoryDataset":
+    def from_directories(
+        cls,
+        directories: Sequence[str | os.PathLike] | str | os.PathLike,
+        limit: int | None = None,
+        names: Sequence[str] | None = None,
+    ) -> "TrajectoryDataset":
         """Load one directory, or several (e.g. a domain's tasks) concatenated for multi-task
         training; `names` labels them (default: the directory names)."""
         if isinstance(directories, (str, os.PathLike)):
@@ -79,7 +112,7 @@ class TrajectoryDataset:
         """The window starting at action index i (1-based): states [T, D], actions [T, A]."""
         if not 1 <= i <= self.lengths[episode] - T + 1:
             raise ValueError(f"window start {i} out of range for T={T} in an episode of {self.lengths[episode]} steps")
-        return self.states[episode][i - 1: i - 1 + T], self.actions[episode][i: i + T]
+        return self.states[episode][i - 1 : i - 1 + T], self.actions[episode][i : i + T]
 
     def sample(self, batch_size: int, T: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """B windows drawn uniformly over all valid (episode, start) pairs: states [B, T, D], actions [B, T, A]."""
@@ -89,6 +122,6 @@ class TrajectoryDataset:
         flat = rng.integers(0, counts.sum(), size=batch_size)
         ep = np.searchsorted(np.cumsum(counts), flat, side="right")
         start = flat - np.concatenate([[0], np.cumsum(counts)[:-1]])[ep] + 1
-        states = np.stack([self.states[e][s - 1: s - 1 + T] for e, s in zip(ep, start)])
-        actions = np.stack([self.actions[e][s: s + T] for e, s in zip(ep, start)])
+        states = np.stack([self.states[e][s - 1 : s - 1 + T] for e, s in zip(ep, start)])
+        actions = np.stack([self.actions[e][s : s + T] for e, s in zip(ep, start)])
         return states, actions

@@ -5,6 +5,7 @@ action [L+1, A] float32, reward [L+1, 1] float32, discount [L+1, 1] float32 and
 physics [L+1, P] float64. Index 0 is the reset step (zero action, zero reward); `len` is
 L, the number of steps taken.
 """
+
 from __future__ import annotations
 
 import json
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.npz import write_npz
+from maskdp_envs import stack
+from maskdp_envs.npz import atomic_write, write_npz
 
 KEYS = ("observation", "action", "reward", "discount", "physics")
 _NAME = re.compile(r"episode_(\d+)_(\d+)\.npz$")
@@ -46,8 +48,10 @@ def validate_episode(ep: dict[str, np.ndarray], where: str, dims: tuple[int, int
     n = len(ep["observation"])
     for k in KEYS:
         if len(ep[k]) != n:
-            raise EpisodeFormatError(f"{where}: {k!r} has {len(ep[k])} rows but observation has {n}; "
-                                     "every key needs one row per state (index 0 = reset)")
+            raise EpisodeFormatError(
+                f"{where}: {k!r} has {len(ep[k])} rows but observation has {n}; "
+                "every key needs one row per state (index 0 = reset)"
+            )
         if not np.issubdtype(np.asarray(ep[k]).dtype, np.floating):
             raise EpisodeFormatError(f"{where}: {k!r} has dtype {np.asarray(ep[k]).dtype}; expected floats")
     if n < 2:
@@ -71,8 +75,10 @@ def read_episode(path: str | os.PathLike, dims: tuple[int, int, int] | None = No
     validate_episode(ep, str(path), dims)
     m = _NAME.search(path.name)
     if m and int(m.group(2)) != len(ep["observation"]) - 1:
-        raise EpisodeFormatError(f"{path}: the name says {m.group(2)} steps but the file holds "
-                                 f"{len(ep['observation']) - 1}; the file may be truncated")
+        raise EpisodeFormatError(
+            f"{path}: the name says {m.group(2)} steps but the file holds "
+            f"{len(ep['observation']) - 1}; the file may be truncated"
+        )
     return ep
 
 
@@ -93,13 +99,17 @@ def read_episodes(directory: str | os.PathLike, dims=None, limit: int | None = N
 
 
 def write_metadata(directory: str | os.PathLike, meta: dict) -> Path:
-    path = Path(directory) / METADATA_FILE
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
-    return path
+    """Write a dataset's metadata.json, with the software stack it is being built on."""
+    meta = {"stack": stack.current(), **meta}
+    text = json.dumps(meta, indent=2, sort_keys=True) + "\n"
+    return atomic_write(Path(directory) / METADATA_FILE, lambda tmp: Path(tmp).write_text(text))
 
 
 def read_metadata(directory: str | os.PathLike) -> dict:
+    """A dataset's metadata.json ({} if it has none); warns if it was built on another software stack."""
     path = Path(directory) / METADATA_FILE
-    return json.loads(path.read_text()) if path.exists() else {}
+    if not path.exists():
+        return {}
+    meta = json.loads(path.read_text())
+    stack.check(meta.get("stack"), f"dataset {directory}")
+    return meta

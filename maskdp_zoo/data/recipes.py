@@ -11,18 +11,19 @@ Each lands in `<root>/<domain>-<task>/<kind>/` (root: `$MASKDP_ZOO_DATA`, else
 seed `SEEDS[kind] + e` and draws its noise from a generator seeded by (seed, e), so a rebuild
 is byte-identical, and any prefix of episodes is the same whatever the count.
 """
+
 from __future__ import annotations
 
 import os
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
-
-import warnings
 
 import gymnasium as gym
 import torch
 
-from envs.tasks import check_task
+from maskdp_envs import stack
+from maskdp_envs.tasks import check_task
 from maskdp_zoo.data.collect import collect
 from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
 from maskdp_zoo.experts.targets import expert_status
@@ -52,7 +53,9 @@ def dataset_dir(domain: str, task: str, kind: str, root=None) -> Path:
 def expert_dir(domain: str, task: str) -> Path:
     path = bundled_dir() / f"td3-{domain}-{task}"
     if not (path / "config.json").exists():
-        raise FileNotFoundError(f"no committed expert at {path}; train one with `maskdp-zoo train-expert --task {domain}-{task}`")
+        raise FileNotFoundError(
+            f"no committed expert at {path}; train one with `maskdp-zoo train-expert --task {domain}-{task}`"
+        )
     return path
 
 
@@ -68,8 +71,9 @@ def _single_thread():
         torch.set_num_threads(before)
 
 
-def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None, root=None,
-                  progress: bool = True) -> Path:
+def build_dataset(
+    domain: str, task: str, kind: str, episodes: int | None = None, root=None, progress: bool = True
+) -> Path:
     """Rebuild one dataset; returns its directory."""
     from maskdp_zoo.experts.actor import ExpertActor
 
@@ -79,19 +83,33 @@ def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None
     src = expert_dir(domain, task)
     status = expert_status(ExpertActor.from_dir(src).config)
     if not status["meets_target"]:
-        warnings.warn(f"{src.name} returns {status['return']} < its target {status['target']}: this {kind} data "
-                      "is not yet the zoo's (the metadata records it)", stacklevel=2)
+        warnings.warn(
+            f"{src.name} returns {status['return']} < its target {status['target']}: this {kind} data "
+            "is not yet the zoo's (the metadata records it)",
+            stacklevel=2,
+        )
+    stack.check(stack.PINNED, "the zoo's datasets and bundled suites")
     env = gym.make(f"maskdp/{domain}-{task}-v0")
-    meta = {"format_version": FORMAT_VERSION, "domain": domain, "task": task, "kind": kind, "episodes": episodes,
-            "seed": seed, "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])",
-            "expert": {"name": src.name, **status}}
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "domain": domain,
+        "task": task,
+        "kind": kind,
+        "episodes": episodes,
+        "seed": seed,
+        "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])",
+        "expert": {"name": src.name, **status},
+    }
     with _single_thread():
         if kind in ("near-expert", "heldout"):
             weights = src / "model.safetensors"
             collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
-            meta.update(action_noise=ACTION_NOISE,
-                        sources=[{"policy": str(weights.relative_to(src.parent)), "sha256": sha256(weights),
-                                  "episodes": episodes}])
+            meta.update(
+                action_noise=ACTION_NOISE,
+                sources=[
+                    {"policy": str(weights.relative_to(src.parent)), "sha256": sha256(weights), "episodes": episodes}
+                ],
+            )
         else:
             snapshots = [s["file"] for s in ExpertActor.from_dir(src).config.get("snapshots", [])]
             sources = [*snapshots, "random"]
@@ -99,12 +117,21 @@ def build_dataset(domain: str, task: str, kind: str, episodes: int | None = None
             for e in range(episodes):  # episode e comes from source e mod n
                 name = sources[e % len(sources)]
                 policy = "random" if name == "random" else ExpertActor.from_dir(src, weights=name)
-                collect(env, policy, 1, 0.0 if name == "random" else ACTION_NOISE, seed, out, start_index=e,
-                        progress=False)
+                collect(
+                    env, policy, 1, 0.0 if name == "random" else ACTION_NOISE, seed, out, start_index=e, progress=False
+                )
                 counts[name] += 1
-            meta.update(action_noise={"snapshots": ACTION_NOISE, "random": 0.0},
-                        sources=[{"policy": "random" if s == "random" else f"{src.name}/{s}",
-                                  "sha256": None if s == "random" else sha256(src / s),
-                                  "episodes": counts[s], "share": counts[s] / episodes} for s in sources])
+            meta.update(
+                action_noise={"snapshots": ACTION_NOISE, "random": 0.0},
+                sources=[
+                    {
+                        "policy": "random" if s == "random" else f"{src.name}/{s}",
+                        "sha256": None if s == "random" else sha256(src / s),
+                        "episodes": counts[s],
+                        "share": counts[s] / episodes,
+                    }
+                    for s in sources
+                ],
+            )
     write_metadata(out, meta)
     return out

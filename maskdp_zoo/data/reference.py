@@ -1,10 +1,11 @@
 """The expert's reference return for prompt suites: its own deterministic return from each
 prompt's start state over the scored horizons (20 / 40 / 60 steps)."""
+
 from __future__ import annotations
 
 import numpy as np
 
-from envs.base import DMControlEnv
+from maskdp_envs.base import DMControlEnv
 
 
 def expert_reference_returns(suite, expert, horizons=None) -> np.ndarray:

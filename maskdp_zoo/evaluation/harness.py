@@ -10,6 +10,7 @@ Scores (per suite seed, then mean ± std over seeds):
 - multigoal: the same per goal index (goal 1..5) and averaged over goals;
 - prompt: mean return over the horizon, the expert's mean reference return, and their ratio.
 """
+
 from __future__ import annotations
 
 import time
@@ -19,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from envs.suite import resolve_suite, suite_name
+from maskdp_envs.suite import resolve_suite, suite_name
 
 
 class RandomPolicy:
@@ -44,9 +45,19 @@ def _step_fn(policy: Any):
     raise TypeError(f"policy must have predict() or act(), or be callable; got {type(policy).__name__}")
 
 
-def run_suite(policy, domain: str, task: str, kind: str, seed: int = 0, num_envs: int = 16,
-              limit: int | None = None, horizon: int = 60, suite=None, progress: bool = True,
-              start: int = 0) -> dict:
+def run_suite(
+    policy,
+    domain: str,
+    task: str,
+    kind: str,
+    seed: int = 0,
+    num_envs: int = 16,
+    limit: int | None = None,
+    horizon: int = 60,
+    suite=None,
+    progress: bool = True,
+    start: int = 0,
+) -> dict:
     """Roll `policy` out on every entry of one suite from entry `start` on (at most `limit` of
     them); returns raw per-entry results."""
     suite = resolve_suite(suite if suite is not None else suite_name(domain, task, kind, seed), domain, task, kind)
@@ -67,18 +78,19 @@ def run_suite(policy, domain: str, task: str, kind: str, seed: int = 0, num_envs
     remaining = np.array([len(o) for o in orders])
     results: dict[int, dict] = {}
     obs, _ = venv.reset(seed=seed)
-    starts = np.ones(num_envs, bool)
+    starts, pending = np.ones(num_envs, bool), np.zeros(num_envs, bool)
     bar = tqdm(total=len(entries), desc=f"{env_id} s{seed}", unit="ep", disable=not progress, leave=False)
     t0 = time.time()
     while remaining.sum() > 0:
         actions = np.asarray(step(obs, starts), dtype=np.float32)
         obs, _, terminated, truncated, infos = venv.step(actions)
+        starts = pending  # NEXT_STEP autoreset: this step reset the sub-envs that were done, so obs is their first
         done = terminated | truncated
         for k in np.flatnonzero(done & (remaining > 0)):
             results[int(infos["index"][k])] = _record(kind, infos, k)
             remaining[k] -= 1
             bar.update(1)
-        starts = done  # NEXT_STEP autoreset: these sub-envs start a new episode on the next step
+        pending = done
     bar.close()
     venv.close()
     return {"entries": [results[i] for i in entries], "seconds": time.time() - t0, "num_envs": num_envs}
@@ -126,22 +138,52 @@ def score(kind: str, entries: list[dict]) -> dict:
     return out
 
 
-def evaluate(policy, task: str, kind: str, seeds=(0, 1, 2), num_envs: int = 16, limit: int | None = None,
-             horizon: int = 60, progress: bool = True, start: int = 0) -> dict:
+def evaluate(
+    policy,
+    task: str,
+    kind: str,
+    seeds=(0, 1, 2),
+    num_envs: int = 16,
+    limit: int | None = None,
+    horizon: int = 60,
+    progress: bool = True,
+    start: int = 0,
+) -> dict:
     """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
     for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1."""
     domain, _, task_name = task.partition("-")
     per_seed = {}
     for s in seeds:
-        run = run_suite(policy, domain, task_name, kind, seed=s, num_envs=num_envs, limit=limit, horizon=horizon,
-                        progress=progress, start=start)
-        per_seed[int(s)] = {**score(kind, run["entries"]), "episodes": len(run["entries"]),
-                            "seconds": round(run["seconds"], 2)}
+        run = run_suite(
+            policy,
+            domain,
+            task_name,
+            kind,
+            seed=s,
+            num_envs=num_envs,
+            limit=limit,
+            horizon=horizon,
+            progress=progress,
+            start=start,
+        )
+        per_seed[int(s)] = {
+            **score(kind, run["entries"]),
+            "episodes": len(run["entries"]),
+            "seconds": round(run["seconds"], 2),
+        }
     keys = [k for k, v in per_seed[int(seeds[0])].items() if isinstance(v, (float, list)) and k != "seconds"]
     summary = {}
     for k in keys:
         vals = np.array([per_seed[int(s)][k] for s in seeds], dtype=float)
         summary[k] = {"mean": vals.mean(0).tolist(), "std": vals.std(0).tolist()}
-    return {"task": task, "kind": kind, "horizon": horizon if kind == "prompt" else None, "seeds": list(seeds),
-            "limit": limit, "start": int(start), "per_seed": per_seed, "summary": summary}
+    return {
+        "task": task,
+        "kind": kind,
+        "horizon": horizon if kind == "prompt" else None,
+        "seeds": list(seeds),
+        "limit": limit,
+        "start": int(start),
+        "per_seed": per_seed,
+        "summary": summary,
+    }

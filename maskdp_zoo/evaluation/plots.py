@@ -1,5 +1,6 @@
 """Bar charts in the style of the paper's figures: one group of bars per task, one bar per method,
 error bars = std over suite seeds."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 
-def bar_chart(results: list[dict], kind: str, path: str | Path, metric: str, ylabel: str, title: str,
-              horizon: int | None = None) -> Path | None:
+def bar_chart(
+    results: list[dict], kind: str, path: str | Path, metric: str, ylabel: str, title: str, horizon: int | None = None
+) -> Path | None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -28,8 +30,9 @@ def bar_chart(results: list[dict], kind: str, path: str | Path, metric: str, yla
             s = r["summary"].get(metric) if r else None
             means.append(np.nan if s is None else s["mean"])
             stds.append(0 if s is None else s["std"])
-        ax.bar(np.arange(len(tasks)) + (j - (len(methods) - 1) / 2) * width, means, width, yerr=stds,
-               capsize=2, label=m)
+        ax.bar(
+            np.arange(len(tasks)) + (j - (len(methods) - 1) / 2) * width, means, width, yerr=stds, capsize=2, label=m
+        )
     ax.set_xticks(np.arange(len(tasks)), [t.replace("-", "\n", 1) for t in tasks], fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
@@ -45,11 +48,34 @@ def bar_chart(results: list[dict], kind: str, path: str | Path, metric: str, yla
 
 def all_charts(results: list[dict], out_dir: str | Path) -> list[Path]:
     out_dir = Path(out_dir)
-    made = [bar_chart(results, "goal", out_dir / "single_goal.png", "distance", "L2 distance (lower is better)",
-                      "Single-goal reaching"),
-            bar_chart(results, "multigoal", out_dir / "multi_goal.png", "distance",
-                      "mean L2 distance over 5 goals", "Multi-goal reaching")]
+    made = [
+        bar_chart(
+            results,
+            "goal",
+            out_dir / "single_goal.png",
+            "distance",
+            "L2 distance (lower is better)",
+            "Single-goal reaching",
+        ),
+        bar_chart(
+            results,
+            "multigoal",
+            out_dir / "multi_goal.png",
+            "distance",
+            "mean L2 distance over 5 goals",
+            "Multi-goal reaching",
+        ),
+    ]
     for h in sorted({r["horizon"] for r in results if r["kind"] == "prompt"}):
-        made.append(bar_chart(results, "prompt", out_dir / f"prompt_{h}.png", "ratio",
-                              "return / expert return (higher is better)", f"Skill prompting, {h} steps", horizon=h))
+        made.append(
+            bar_chart(
+                results,
+                "prompt",
+                out_dir / f"prompt_{h}.png",
+                "ratio",
+                "return / expert return (higher is better)",
+                f"Skill prompting, {h} steps",
+                horizon=h,
+            )
+        )
     return [p for p in made if p is not None]

@@ -1,4 +1,5 @@
 """Write evaluation results as JSON and markdown tables (mean ± std over suite seeds)."""
+
 from __future__ import annotations
 
 import json
@@ -48,24 +49,51 @@ def comparison(results: list[dict]) -> str:
     """The paper's layout: one row per task (and horizon), one column per method."""
     lines = []
     for kind, key, lower, title, group, head in (
-            ("goal", "distance", True, "Single-goal reaching: min L2 distance to the goal (lower is better)",
-             lambda r: (r["task"],), ["task"]),
-            ("multigoal", "distance", True, "Multi-goal reaching: mean over the 5 goals of the min L2 distance "
-             "(lower is better)", lambda r: (r["task"],), ["task"]),
-            ("prompt", "ratio", False, "Skill prompting: return as a fraction of the expert's over the same steps "
-             "(higher is better)", lambda r: (r["task"], r["horizon"]), ["task", "steps"])):
+        (
+            "goal",
+            "distance",
+            True,
+            "Single-goal reaching: min L2 distance to the goal (lower is better)",
+            lambda r: (r["task"],),
+            ["task"],
+        ),
+        (
+            "multigoal",
+            "distance",
+            True,
+            "Multi-goal reaching: mean over the 5 goals of the min L2 distance (lower is better)",
+            lambda r: (r["task"],),
+            ["task"],
+        ),
+        (
+            "prompt",
+            "ratio",
+            False,
+            "Skill prompting: return as a fraction of the expert's over the same steps (higher is better)",
+            lambda r: (r["task"], r["horizon"]),
+            ["task", "steps"],
+        ),
+    ):
         rows = [r for r in results if r["kind"] == kind]
         if not rows:
             continue
         methods = _methods(rows)
-        lines += [f"#### {title}", "", "| " + " | ".join(head + methods) + " |",
-                  "|" + "---|" * (len(head) + len(methods))]
+        lines += [
+            f"#### {title}",
+            "",
+            "| " + " | ".join(head + methods) + " |",
+            "|" + "---|" * (len(head) + len(methods)),
+        ]
         lines += _wide(rows, key, lower, group) + [""]
     if lines:
         seeds = sorted({tuple(r["seeds"]) for r in results})[0]
         limit = results[0].get("limit")
-        lines += [f"Mean ± std over suite seeds {', '.join(map(str, seeds))}" + (f"; first {limit} entries per suite"
-                  if limit else "") + "; the best learned method of each row is in bold.", ""]
+        lines += [
+            f"Mean ± std over suite seeds {', '.join(map(str, seeds))}"
+            + (f"; first {limit} entries per suite" if limit else "")
+            + "; the best learned method of each row is in bold.",
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -87,18 +115,27 @@ def targets(results: list[dict]) -> str:
         means = {g: [float(np.mean([v[i] for v in vals])) for i in range(3)] for g, vals in groups.items()}
         wins = [g for g, (m, mlp, gpt) in means.items() if m < min(mlp, gpt)]
         if means:
-            lines.append(f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
-                         f"Goal-MLP and Goal-GPT in {len(wins)} of {len(means)} {unit}"
-                         f"{': ' + ', '.join(wins) if wins else ''} (target: {need}).")
+            lines.append(
+                f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
+                f"Goal-MLP and Goal-GPT in {len(wins)} of {len(means)} {unit}"
+                f"{': ' + ', '.join(wins) if wins else ''} (target: {need})."
+            )
         if kind == "multigoal":  # what the domain check compared
-            lines += [f"  - {g}, mean over its tasks: MaskDP (closed) {m:.3f}, Goal-MLP {mlp:.3f}, Goal-GPT {gpt:.3f}"
-                      for g, (m, mlp, gpt) in means.items()]
-    prompt = [(t, by[("prompt", t, "MaskDP (closed)", 60)]["ratio"]["mean"]) for t in tasks("prompt")
-              if ("prompt", t, "MaskDP (closed)", 60) in by and "ratio" in by[("prompt", t, "MaskDP (closed)", 60)]]
+            lines += [
+                f"  - {g}, mean over its tasks: MaskDP (closed) {m:.3f}, Goal-MLP {mlp:.3f}, Goal-GPT {gpt:.3f}"
+                for g, (m, mlp, gpt) in means.items()
+            ]
+    prompt = [
+        (t, by[("prompt", t, "MaskDP (closed)", 60)]["ratio"]["mean"])
+        for t in tasks("prompt")
+        if ("prompt", t, "MaskDP (closed)", 60) in by and "ratio" in by[("prompt", t, "MaskDP (closed)", 60)]
+    ]
     if prompt:
         ok = [t for t, v in prompt if v >= 0.9]
-        lines.append(f"- skill prompting: MaskDP (closed) reaches 90% of the expert's 60-step return on {len(ok)} of "
-                     f"{len(prompt)} tasks (target: all).")
+        lines.append(
+            f"- skill prompting: MaskDP (closed) reaches 90% of the expert's 60-step return on {len(ok)} of "
+            f"{len(prompt)} tasks (target: all)."
+        )
     return "\n".join(["#### Targets", ""] + lines + [""]) if lines else ""
 
 
@@ -112,24 +149,47 @@ def markdown(results: list[dict]) -> str:
             continue
         seeds = sorted({tuple(r["seeds"]) for r in rows})
         if kind == "goal":
-            lines += ["#### Single-goal reaching: min L2 distance to the goal (lower is better)", "",
-                      "| task | method | distance |", "|---|---|---|"]
+            lines += [
+                "#### Single-goal reaching: min L2 distance to the goal (lower is better)",
+                "",
+                "| task | method | distance |",
+                "|---|---|---|",
+            ]
             lines += [f"| {r['task']} | {r['method']} | {fmt(r['summary'], 'distance')} |" for r in rows]
         elif kind == "multigoal":
-            lines += ["#### Multi-goal reaching: min L2 distance per goal (lower is better)", "",
-                      "| task | method | goal 1 | goal 2 | goal 3 | goal 4 | goal 5 | mean |", "|---|---|---|---|---|---|---|---|"]
-            lines += [f"| {r['task']} | {r['method']} | " + " | ".join(fmt(r["summary"], "per_goal", i) for i in range(5))
-                      + f" | {fmt(r['summary'], 'distance')} |" for r in rows]
+            lines += [
+                "#### Multi-goal reaching: min L2 distance per goal (lower is better)",
+                "",
+                "| task | method | goal 1 | goal 2 | goal 3 | goal 4 | goal 5 | mean |",
+                "|---|---|---|---|---|---|---|---|",
+            ]
+            lines += [
+                f"| {r['task']} | {r['method']} | "
+                + " | ".join(fmt(r["summary"], "per_goal", i) for i in range(5))
+                + f" | {fmt(r['summary'], 'distance')} |"
+                for r in rows
+            ]
         else:
-            lines += ["#### Skill prompting: return over the horizon, as a fraction of the expert's (higher is better)", "",
-                      "| task | method | horizon | return | expert | ratio |", "|---|---|---|---|---|---|"]
+            lines += [
+                "#### Skill prompting: return over the horizon, as a fraction of the expert's (higher is better)",
+                "",
+                "| task | method | horizon | return | expert | ratio |",
+                "|---|---|---|---|---|---|",
+            ]
             for r in rows:
                 ratio = fmt(r["summary"], "ratio") if "ratio" in r["summary"] else "n/a"
                 ref = fmt(r["summary"], "reference_return", digits=1) if "reference_return" in r["summary"] else "n/a"
-                lines.append(f"| {r['task']} | {r['method']} | {r['horizon']} | {fmt(r['summary'], 'return', digits=1)} "
-                             f"| {ref} | {ratio} |")
-        lines += ["", f"Mean ± std over suite seeds {', '.join(map(str, seeds[0]))}"
-                      + (f"; first {rows[0]['limit']} entries per suite" if rows[0].get("limit") else "") + ".", ""]
+                lines.append(
+                    f"| {r['task']} | {r['method']} | {r['horizon']} | {fmt(r['summary'], 'return', digits=1)} "
+                    f"| {ref} | {ratio} |"
+                )
+        lines += [
+            "",
+            f"Mean ± std over suite seeds {', '.join(map(str, seeds[0]))}"
+            + (f"; first {rows[0]['limit']} entries per suite" if rows[0].get("limit") else "")
+            + ".",
+            "",
+        ]
     return "\n".join(lines)
 
 

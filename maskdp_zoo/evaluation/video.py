@@ -1,4 +1,5 @@
 """Record one suite episode of a policy as a gif or mp4, at the env's real frame rate."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,16 +8,32 @@ import gymnasium as gym
 import numpy as np
 
 
-def record(policy, domain: str, task: str, kind: str, out: str | Path, index: int = 0, suite=None,
-           horizon: int = 60, width: int = 160, height: int = 120) -> dict:
+def record(
+    policy,
+    domain: str,
+    task: str,
+    kind: str,
+    out: str | Path,
+    index: int = 0,
+    suite=None,
+    horizon: int = 60,
+    width: int = 160,
+    height: int = 120,
+) -> dict:
     import imageio.v2 as imageio
 
     out = Path(out)
     if out.suffix not in (".gif", ".mp4"):
         raise ValueError(f"video output must end in .gif or .mp4; got {out.name!r}")
     kwargs = {"horizon": horizon} if kind == "prompt" else {}
-    env = gym.make(f"maskdp/{domain}-{task}-{kind}-v0", suite=suite, render_mode="rgb_array",
-                   render_width=width, render_height=height, **kwargs)
+    env = gym.make(
+        f"maskdp/{domain}-{task}-{kind}-v0",
+        suite=suite,
+        render_mode="rgb_array",
+        render_width=width,
+        render_height=height,
+        **kwargs,
+    )
     fps = env.metadata["render_fps"]
     if hasattr(policy, "reset"):
         policy.reset()

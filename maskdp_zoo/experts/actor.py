@@ -1,13 +1,16 @@
 """`ExpertActor`: load an exported TD3 expert (model.safetensors + config.json) and act.
 
-    from maskdp_zoo.experts import ExpertActor
-    expert = ExpertActor.from_dir("checkpoints/td3-walker-walk")
-    action = expert.act(obs)                 # obs [obs_dim] -> [action_dim]; [N, obs_dim] -> [N, action_dim]
-    action, _ = expert.predict(obs)          # SB3-style
+from maskdp_zoo.experts import ExpertActor
+expert = ExpertActor.from_dir("checkpoints/td3-walker-walk")
+action = expert.act(obs)                 # obs [obs_dim] -> [action_dim]; [N, obs_dim] -> [N, action_dim]
+action, _ = expert.predict(obs)          # SB3-style
 """
+
 from __future__ import annotations
 
+import copy
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +19,12 @@ import torch
 from maskdp_zoo.experts.td3 import Actor
 
 MODEL_TYPE = "td3-actor"
+# Actions are computed in float64 and rounded to this grid (about 1e-6), so that a rollout,
+# and every dataset and suite built from one, is the same on any CPU: float32 matmul and tanh
+# kernels differ in their last bits between instruction sets (AVX2, AVX-512) and BLAS builds,
+# and MuJoCo amplifies a one-ulp action change into a different trajectory. The float64
+# error (~1e-16) crosses a grid boundary about once in 1e10 actions.
+ACTION_GRID = 2.0**-20
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 
@@ -41,8 +50,10 @@ def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_s
         raise ValueError(f"{path} does not hold a td3 actor of this layout: missing {missing}, unexpected {extra}")
     for k, v in expected.items():
         if tuple(tensors[k].shape) != tuple(v.shape):
-            raise ValueError(f"{path}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)} "
-                             f"for obs_dim={obs_dim}, action_dim={action_dim}, hidden_sizes={list(hidden_sizes)}")
+            raise ValueError(
+                f"{path}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)} "
+                f"for obs_dim={obs_dim}, action_dim={action_dim}, hidden_sizes={list(hidden_sizes)}"
+            )
     actor.load_state_dict({k: t.to(torch.float32) for k, t in tensors.items()})
     actor.eval().requires_grad_(False)
     return actor
@@ -53,6 +64,7 @@ class ExpertActor:
 
     def __init__(self, actor: Actor, config: dict | None = None):
         self.actor = actor.eval().requires_grad_(False)
+        self._actor64 = copy.deepcopy(self.actor).double()  # exact copy of the float32 weights
         self.config = dict(config or {})
         self.obs_dim, self.action_dim = actor.obs_dim, actor.action_dim
 
@@ -60,14 +72,24 @@ class ExpertActor:
     def from_dir(cls, path: str | Path, weights: str = WEIGHTS_FILE) -> "ExpertActor":
         """Load `<path>/config.json` and `<path>/<weights>` (default model.safetensors; a
         snapshot such as "snapshots/actor-step100000.safetensors" works too)."""
+        from maskdp_zoo.hub import MANIFEST_NAME, verify_manifest
+
         path = Path(path)
         cfg_path = path / CONFIG_FILE
         if not cfg_path.is_file():
             raise FileNotFoundError(f"{path} is not an exported expert: no {CONFIG_FILE}")
+        if not verify_manifest(path):
+            warnings.warn(
+                f"{path} has no {MANIFEST_NAME}, so its files cannot be verified; "
+                "maskdp_zoo.hub.write_manifest(dir) writes one",
+                stacklevel=2,
+            )
         try:
             config = json.loads(cfg_path.read_text())
         except json.JSONDecodeError as err:
             raise ValueError(f"{cfg_path} is not valid JSON: {err}") from err
+        if not isinstance(config, dict):
+            raise ValueError(f"{cfg_path} must be a JSON object; got {type(config).__name__}")
         if config.get("model_type") != MODEL_TYPE:
             raise ValueError(f"{cfg_path}: model_type is {config.get('model_type')!r}, expected {MODEL_TYPE!r}")
         for key in ("obs_dim", "action_dim", "hidden_sizes"):
@@ -87,13 +109,19 @@ class ExpertActor:
 
     @torch.no_grad()
     def act(self, obs) -> np.ndarray:
-        """obs [obs_dim] -> action [action_dim], or [N, obs_dim] -> [N, action_dim] (float32)."""
+        """obs [obs_dim] -> action [action_dim], or [N, obs_dim] -> [N, action_dim] (float32, on the
+        `ACTION_GRID`: the same bits on any CPU)."""
         x = np.asarray(obs, dtype=np.float32)
         if x.ndim not in (1, 2) or x.shape[-1] != self.obs_dim:
-            raise ValueError(f"observation has shape {x.shape}; expected ({self.obs_dim},) or (N, {self.obs_dim})"
-                             + (f" for {self.task[0]}-{self.task[1]}" if self.task else ""))
+            raise ValueError(
+                f"observation has shape {x.shape}; expected ({self.obs_dim},) or (N, {self.obs_dim})"
+                + (f" for {self.task[0]}-{self.task[1]}" if self.task else "")
+            )
+        if not np.isfinite(x).all():
+            raise ValueError("observation contains NaN or inf")
         single = x.ndim == 1
-        out = self.actor(torch.from_numpy(x[None] if single else x)).numpy()
+        out = self._actor64(torch.from_numpy((x[None] if single else x).astype(np.float64))).numpy()
+        out = (np.round(out / ACTION_GRID) * ACTION_GRID).astype(np.float32)
         return out[0] if single else out
 
     __call__ = act

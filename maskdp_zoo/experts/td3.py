@@ -19,6 +19,7 @@ than two plain `addmm` chains with MKL; the actor loss uses Q1 only and runs wit
 critic's parameters frozen, so its backward pass computes no critic weight gradients;
 target updates are one fused `_foreach_lerp_` per network.
 """
+
 from __future__ import annotations
 
 import copy
@@ -77,8 +78,15 @@ class TD3Config:
     def check(self) -> "TD3Config":
         if not self.hidden_sizes or any(int(h) <= 0 for h in self.hidden_sizes):
             raise ValueError(f"hidden_sizes must be positive widths; got {self.hidden_sizes}")
-        for name in ("batch_size", "n_step", "policy_delay", "buffer_size", "episode_steps",
-                     "eval_episodes", "final_eval_episodes"):
+        for name in (
+            "batch_size",
+            "n_step",
+            "policy_delay",
+            "buffer_size",
+            "episode_steps",
+            "eval_episodes",
+            "final_eval_episodes",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         for name in ("learning_starts", "refill_steps"):
@@ -109,6 +117,7 @@ class TD3Config:
 
 
 # ----------------------------------------------------------------------------- networks
+
 
 def mlp(in_dim: int, hidden_sizes: tuple[int, ...], out_dim: int) -> nn.Sequential:
     """Linear-ReLU-...-Linear (PyTorch's default Linear initialisation)."""
@@ -150,6 +159,7 @@ class TwinCritic(nn.Module):
 
 # ------------------------------------------------------------------------ replay buffer
 
+
 class NStepReplay:
     """Preallocated ring buffer of n-step transitions (obs, action, R, discount, next_obs).
 
@@ -181,15 +191,20 @@ class NStepReplay:
 
     def _store(self, obs, action, ret, disc, next_obs) -> None:
         i = self._next
-        self.obs[i], self.action[i], self.reward[i, 0], self.discount[i, 0], self.next_obs[i] = \
-            obs, action, ret, disc, next_obs
+        self.obs[i], self.action[i], self.reward[i, 0], self.discount[i, 0], self.next_obs[i] = (
+            obs,
+            action,
+            ret,
+            disc,
+            next_obs,
+        )
         self._next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
     def _emit_first(self, next_obs, terminated: bool) -> None:
         ret = 0.0
         for k, (_, _, r) in enumerate(self._pending):
-            ret += self.gamma ** k * r
+            ret += self.gamma**k * r
         disc = 0.0 if terminated else self.gamma ** len(self._pending)
         obs, action, _ = self._pending.pop(0)
         self._store(obs, action, ret, disc, next_obs)
@@ -213,6 +228,7 @@ class NStepReplay:
 
 # -------------------------------------------------------------------------------- agent
 
+
 class TD3Agent:
     """Actor, twin critics, their target copies, two Adam optimisers and the TD3 update."""
 
@@ -228,8 +244,10 @@ class TD3Agent:
         self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
         self.generator = torch.Generator().manual_seed(seed)  # batch indices and target noise
         self.num_updates = 0
-        self._pairs = [(list(self.actor_target.parameters()), list(self.actor.parameters())),
-                       (list(self.critic_target.parameters()), list(self.critic.parameters()))]
+        self._pairs = [
+            (list(self.actor_target.parameters()), list(self.actor.parameters())),
+            (list(self.critic_target.parameters()), list(self.critic.parameters())),
+        ]
         self._critic_params = list(self.critic.parameters())
 
     # -- acting
@@ -247,7 +265,9 @@ class TD3Agent:
 
         # Critic target: clipped double Q with target policy smoothing, n-step return.
         with torch.no_grad():
-            noise = (torch.randn(action.shape, generator=self.generator) * cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
+            noise = (torch.randn(action.shape, generator=self.generator) * cfg.policy_noise).clamp_(
+                -cfg.noise_clip, cfg.noise_clip
+            )
             next_action = (self.actor_target(next_obs) + noise).clamp_(-1.0, 1.0)
             q1_t, q2_t = self.critic_target(next_obs, next_action)
             target = ret + disc * torch.minimum(q1_t, q2_t)
@@ -280,8 +300,12 @@ class TD3Agent:
 
     # -- checkpoint helpers: flat {name: tensor} dicts (safetensors) + JSON-able scalars
     def modules(self) -> dict[str, nn.Module]:
-        return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
-                "critic_target": self.critic_target}
+        return {
+            "actor": self.actor,
+            "critic": self.critic,
+            "actor_target": self.actor_target,
+            "critic_target": self.critic_target,
+        }
 
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor_optim": self.actor_optim, "critic_optim": self.critic_optim}
@@ -299,10 +323,13 @@ class TD3Agent:
         return out
 
     def state_scalars(self) -> dict:
-        return {"num_updates": self.num_updates,
-                "optim_param_groups": {name: [{k: v for k, v in g.items() if k != "params"}
-                                              for g in opt.state_dict()["param_groups"]]
-                                       for name, opt in self.optimizers().items()}}
+        return {
+            "num_updates": self.num_updates,
+            "optim_param_groups": {
+                name: [{k: v for k, v in g.items() if k != "params"} for g in opt.state_dict()["param_groups"]]
+                for name, opt in self.optimizers().items()
+            },
+        }
 
     def load_state(self, tensors: dict[str, torch.Tensor], scalars: dict) -> None:
         """Inverse of `state_tensors`/`state_scalars`; raises ValueError on any mismatch."""
@@ -314,9 +341,11 @@ class TD3Agent:
                 if key not in tensors:
                     raise ValueError(f"checkpoint has no tensor {key!r}")
                 if tuple(tensors[key].shape) != tuple(v.shape):
-                    raise ValueError(f"checkpoint tensor {key!r} has shape {tuple(tensors[key].shape)}; "
-                                     f"this agent expects {tuple(v.shape)} (obs_dim={self.obs_dim}, "
-                                     f"action_dim={self.action_dim}, hidden={list(self.cfg.hidden_sizes)})")
+                    raise ValueError(
+                        f"checkpoint tensor {key!r} has shape {tuple(tensors[key].shape)}; "
+                        f"this agent expects {tuple(v.shape)} (obs_dim={self.obs_dim}, "
+                        f"action_dim={self.action_dim}, hidden={list(self.cfg.hidden_sizes)})"
+                    )
                 sd[k] = tensors[key]
             module.load_state_dict(sd)
         for name, opt in self.optimizers().items():
@@ -325,12 +354,14 @@ class TD3Agent:
             prefix = f"{name}.state."
             for key, v in tensors.items():
                 if key.startswith(prefix):
-                    idx, k = key[len(prefix):].split(".", 1)
+                    idx, k = key[len(prefix) :].split(".", 1)
                     state.setdefault(int(idx), {})[k] = v
             groups = scalars["optim_param_groups"][name]
             if len(groups) != len(current["param_groups"]):
-                raise ValueError(f"checkpoint optimiser {name} has {len(groups)} param groups; expected "
-                                 f"{len(current['param_groups'])}")
+                raise ValueError(
+                    f"checkpoint optimiser {name} has {len(groups)} param groups; expected "
+                    f"{len(current['param_groups'])}"
+                )
             param_groups = [{**g, "params": cg["params"]} for g, cg in zip(groups, current["param_groups"])]
             opt.load_state_dict({"state": state, "param_groups": param_groups})
         if "rng.torch_generator" in tensors:

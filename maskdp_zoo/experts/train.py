@@ -24,6 +24,7 @@ rolling out the checkpointed policy with exploration noise for `refill_steps` st
 Checkpoints are atomic (temp file + os.replace; checkpoint.json, written last, names the
 tensor file), and SIGTERM/SIGINT make the loop write a checkpoint before it exits.
 """
+
 from __future__ import annotations
 
 import json
@@ -40,17 +41,26 @@ from typing import Callable
 import numpy as np
 import torch
 
-from envs.tasks import check_task, task_spec
+from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE, WEIGHTS_FILE
+from maskdp_zoo.experts.export import (
+    FINAL_SEED,
+    _append_csv,
+    _atomic_save_tensors,
+    evaluate,
+    export_actor,
+    measure_command,
+    measure_export,
+    save_snapshot,
+    write_model_card,
+)
 from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent, TD3Config
-from maskdp_zoo.experts.export import (FINAL_SEED, _append_csv, _atomic_save_tensors, evaluate, export_actor,
-                                       measure_command, measure_export, save_snapshot, write_model_card)
 from maskdp_zoo.fileio import atomic_write_text
 
 CHECKPOINT_FORMAT = 1
 EVAL_COLUMNS = ["step", "wall_time_s", "mean_return", "std_return"]
 METRIC_COLUMNS = ["step", "wall_time_s", "steps_per_s", "critic_loss", "actor_loss", "q_mean"]
-EVAL_SEED = 1_000_000   # periodic evaluations use seeds EVAL_SEED + j (fixed across evaluations)
+EVAL_SEED = 1_000_000  # periodic evaluations use seeds EVAL_SEED + j (fixed across evaluations)
 
 
 def default_run_dir(domain: str, task: str) -> str:
@@ -100,6 +110,7 @@ def default_snapshots(steps: int, eval_every: int) -> list[int]:
 
 # -------------------------------------------------------------------------- checkpoints
 
+
 def _tensor_file_of(run_dir: Path) -> Path | None:
     meta = run_dir / "checkpoint.json"
     if not meta.exists():
@@ -116,8 +127,9 @@ def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict) -> None:
     except (json.JSONDecodeError, KeyError):
         pass
     name = f"checkpoint-{int(scalars['step']):010d}.safetensors"
-    _atomic_save_tensors(agent.state_tensors(), run_dir / name,
-                         metadata={"format": str(CHECKPOINT_FORMAT), "step": str(scalars["step"])})
+    _atomic_save_tensors(
+        agent.state_tensors(), run_dir / name, metadata={"format": str(CHECKPOINT_FORMAT), "step": str(scalars["step"])}
+    )
     meta = {"format": CHECKPOINT_FORMAT, "tensors_file": name, **scalars, **agent.state_scalars()}
     atomic_write_text(run_dir / "checkpoint.json", json.dumps(meta, indent=1) + "\n")
     if old is not None and old.name != name and old.exists():
@@ -154,13 +166,14 @@ def load_checkpoint(run_dir: Path) -> tuple[dict, dict[str, torch.Tensor]] | Non
 
 # ------------------------------------------------------------------------------- train
 
+
 @dataclass
 class TrainResult:
     agent: TD3Agent
     step: int
     episodes: int
     wall_time_s: float
-    stopped: str                   # "steps", "target", "signal" or "already-done"
+    stopped: str  # "steps", "target", "signal" or "already-done"
     last_eval: tuple[float, float] | None
     final_returns: np.ndarray | None
 
@@ -221,8 +234,9 @@ def _merge_config(saved: dict, overrides: dict, log: Callable[[str], None]) -> T
     return cfg.check()
 
 
-def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], None] = print,
-          handle_signals: bool = False) -> TrainResult:
+def train(
+    run: RunConfig, overrides: dict | None = None, log: Callable[[str], None] = print, handle_signals: bool = False
+) -> TrainResult:
     """Train (or resume) a TD3 expert to `run.steps` env steps; see the module docstring.
 
     `overrides` are TD3Config fields (None = default for a fresh run, the checkpoint's value
@@ -238,9 +252,13 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
     if ckpt is None:
         leftovers = [p.name for p in (run_dir / "eval.csv", run_dir / "metrics.csv") if p.exists()]
         if leftovers:
-            raise ValueError(f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json; "
-                             "remove the directory or choose another --run-dir")
-        cfg = TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
+            raise ValueError(
+                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json; "
+                "remove the directory or choose another --run-dir"
+            )
+        cfg = TD3Config(
+            **{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}
+        ).check()
         agent = TD3Agent(spec.obs_dim, spec.action_dim, cfg, seed=run.seed)
         rng = np.random.default_rng(run.seed)
         step, episodes, wall_before = 0, 0, 0.0
@@ -252,11 +270,15 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
     else:
         meta, tensors = ckpt
         if (meta["domain"], meta["task"]) != (run.domain, run.task):
-            raise ValueError(f"checkpoint in {run_dir} is for {meta['domain']}-{meta['task']}, not "
-                             f"{run.domain}-{run.task}; choose another --run-dir")
+            raise ValueError(
+                f"checkpoint in {run_dir} is for {meta['domain']}-{meta['task']}, not "
+                f"{run.domain}-{run.task}; choose another --run-dir"
+            )
         if (meta["obs_dim"], meta["action_dim"]) != (spec.obs_dim, spec.action_dim):
-            raise ValueError(f"checkpoint in {run_dir} has obs_dim={meta['obs_dim']}, action_dim={meta['action_dim']}; "
-                             f"{spec.name} has {spec.obs_dim}, {spec.action_dim}")
+            raise ValueError(
+                f"checkpoint in {run_dir} has obs_dim={meta['obs_dim']}, action_dim={meta['action_dim']}; "
+                f"{spec.name} has {spec.obs_dim}, {spec.action_dim}"
+            )
         cfg = _merge_config(meta["td3"], overrides, log)
         seed = int(meta["seed"])
         if seed != run.seed:
@@ -266,13 +288,19 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
         rng = np.random.default_rng()
         rng.bit_generator.state = meta["numpy_rng"]
         step, episodes, wall_before = int(meta["step"]), int(meta["episodes"]), float(meta["wall_time_s"])
-        best = {"mean": -math.inf if meta["best_eval_mean"] is None else float(meta["best_eval_mean"]),
-                "step": meta["best_eval_step"]}
+        best = {
+            "mean": -math.inf if meta["best_eval_mean"] is None else float(meta["best_eval_mean"]),
+            "step": meta["best_eval_step"],
+        }
         snapshots = list(meta.get("snapshots", []))
         last_eval = tuple(meta["last_eval"]) if meta.get("last_eval") else None
         stopped_before = meta.get("stopped")
-        if stopped_before == "target" and run.stop_at_return is not None and \
-                meta.get("target_return") is not None and float(meta["target_return"]) >= run.stop_at_return:
+        if (
+            stopped_before == "target"
+            and run.stop_at_return is not None
+            and meta.get("target_return") is not None
+            and float(meta["target_return"]) >= run.stop_at_return
+        ):
             log(f"{run_dir}: already reached the target return ({meta['target_return']}) at step {step}; nothing to do")
             return TrainResult(agent, step, episodes, wall_before, "already-done", last_eval, None)
         if step >= run.steps:
@@ -281,18 +309,29 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
         log(f"resuming {spec.name} from step {step} ({episodes} episodes, {wall_before:.0f} s of training)")
 
     runinfo_path = run_dir / "run.json"
-    runinfo = json.loads(runinfo_path.read_text()) if runinfo_path.exists() else \
-        {"domain": run.domain, "task": run.task, "seed": seed, "sessions": []}
-    runinfo["sessions"].append({"start_step": step, "target_steps": run.steps, "command": run.command,
-                                "started": time.strftime("%Y-%m-%d %H:%M:%S"), "threads": run.threads})
+    runinfo = (
+        json.loads(runinfo_path.read_text())
+        if runinfo_path.exists()
+        else {"domain": run.domain, "task": run.task, "seed": seed, "sessions": []}
+    )
+    runinfo["sessions"].append(
+        {
+            "start_step": step,
+            "target_steps": run.steps,
+            "command": run.command,
+            "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "threads": run.threads,
+        }
+    )
     atomic_write_text(runinfo_path, json.dumps(runinfo, indent=1) + "\n")
     first_command = runinfo["sessions"][0]["command"]
 
-    from envs.base import DMControlEnv
+    from maskdp_envs.base import DMControlEnv
 
     env, eval_env = DMControlEnv(run.domain, run.task), DMControlEnv(run.domain, run.task)
-    replay = NStepReplay(spec.obs_dim, spec.action_dim, min(cfg.buffer_size, run.steps + cfg.refill_steps + 10),
-                         cfg.n_step, cfg.discount)
+    replay = NStepReplay(
+        spec.obs_dim, spec.action_dim, min(cfg.buffer_size, run.steps + cfg.refill_steps + 10), cfg.n_step, cfg.discount
+    )
     collector = _Collector(env, replay, seed, episodes, cfg.episode_steps)
     act_dim, noise_std = spec.action_dim, cfg.exploration_noise
 
@@ -301,16 +340,20 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
         return np.clip(a, -1.0, 1.0, out=a)
 
     if ckpt is not None and cfg.refill_steps:
-        log(f"refilling the replay buffer: {cfg.refill_steps} steps of the checkpointed policy "
-            f"(exploration noise {noise_std}); not counted as training steps")
+        log(
+            f"refilling the replay buffer: {cfg.refill_steps} steps of the checkpointed policy "
+            f"(exploration noise {noise_std}); not counted as training steps"
+        )
         for _ in range(cfg.refill_steps):
             collector.step(explore(collector.obs))
 
     stop_flag = {"sig": None}
     old_handlers = {}
     if handle_signals:
+
         def _on_signal(signum, frame):
             stop_flag["sig"] = signum
+
         for s in (signal.SIGTERM, signal.SIGINT):
             old_handlers[s] = signal.signal(s, _on_signal)
 
@@ -320,28 +363,58 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
         return wall_before + time.time() - session_start
 
     def meta_for_export(train_steps: int, mean: float, std: float) -> dict:
-        return {"domain": run.domain, "task": run.task, "train_steps": int(train_steps),
-                "wall_time_s": round(wall(), 1), "seed": seed, "threads": run.threads,
-                "eval_mean_return": round(float(mean), 3), "eval_std_return": round(float(std), 3),
-                "eval_episodes": cfg.eval_episodes, "eval_seed": EVAL_SEED, "eval_kind": "periodic",
-                "periodic_eval_episodes": cfg.eval_episodes, "algo": "td3", "hyperparameters": cfg.to_dict(),
-                "train_command": first_command, "snapshots": snapshots}
+        return {
+            "domain": run.domain,
+            "task": run.task,
+            "train_steps": int(train_steps),
+            "wall_time_s": round(wall(), 1),
+            "seed": seed,
+            "threads": run.threads,
+            "eval_mean_return": round(float(mean), 3),
+            "eval_std_return": round(float(std), 3),
+            "eval_episodes": cfg.eval_episodes,
+            "eval_seed": EVAL_SEED,
+            "eval_kind": "periodic",
+            "periodic_eval_episodes": cfg.eval_episodes,
+            "algo": "td3",
+            "hyperparameters": cfg.to_dict(),
+            "train_command": first_command,
+            "snapshots": snapshots,
+        }
 
     def checkpoint(stopped: str | None = None, target_return: float | None = None) -> None:
-        save_checkpoint(run_dir, agent, {
-            "step": step, "episodes": collector.episodes, "wall_time_s": round(wall(), 3),
-            "domain": run.domain, "task": run.task, "obs_dim": spec.obs_dim, "action_dim": spec.action_dim,
-            "seed": seed, "td3": cfg.to_dict(), "numpy_rng": rng.bit_generator.state,
-            "best_eval_mean": None if best["mean"] == -math.inf else best["mean"], "best_eval_step": best["step"],
-            "last_eval": list(last_eval) if last_eval else None, "snapshots": snapshots,
-            "stopped": stopped, "target_return": target_return})
+        save_checkpoint(
+            run_dir,
+            agent,
+            {
+                "step": step,
+                "episodes": collector.episodes,
+                "wall_time_s": round(wall(), 3),
+                "domain": run.domain,
+                "task": run.task,
+                "obs_dim": spec.obs_dim,
+                "action_dim": spec.action_dim,
+                "seed": seed,
+                "td3": cfg.to_dict(),
+                "numpy_rng": rng.bit_generator.state,
+                "best_eval_mean": None if best["mean"] == -math.inf else best["mean"],
+                "best_eval_step": best["step"],
+                "last_eval": list(last_eval) if last_eval else None,
+                "snapshots": snapshots,
+                "stopped": stopped,
+                "target_return": target_return,
+            },
+        )
 
     def final_measure() -> np.ndarray:
         """Measure best and latest for final_eval_episodes x 1000 steps; keep the higher."""
         best_r = measure_export(export_dir, cfg.final_eval_episodes, FINAL_SEED)
         latest_dir = export_dir / "latest"
-        if latest_dir.exists() and json.loads((latest_dir / CONFIG_FILE).read_text())["train_steps"] != \
-                json.loads((export_dir / CONFIG_FILE).read_text())["train_steps"]:
+        if (
+            latest_dir.exists()
+            and json.loads((latest_dir / CONFIG_FILE).read_text())["train_steps"]
+            != json.loads((export_dir / CONFIG_FILE).read_text())["train_steps"]
+        ):
             latest_r = measure_export(latest_dir, cfg.final_eval_episodes, FINAL_SEED)
             if latest_r.mean() > best_r.mean():
                 for f in (WEIGHTS_FILE, CONFIG_FILE):
@@ -349,7 +422,9 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
                     os.replace(export_dir / f".{f}.tmp", export_dir / f)
                 c = json.loads((export_dir / CONFIG_FILE).read_text())
                 c["eval_command"] = measure_command(export_dir, cfg.final_eval_episodes, FINAL_SEED)
-                c["selected"] = "latest evaluation (scored higher than the best periodic evaluation in the final measurement)"
+                c["selected"] = (
+                    "latest evaluation (scored higher than the best periodic evaluation in the final measurement)"
+                )
                 atomic_write_text(export_dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
                 write_model_card(export_dir)
                 best_r = latest_r
@@ -360,9 +435,18 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
         from tqdm import tqdm
 
         tty = sys.stderr.isatty()
-        bar = tqdm(total=run.steps, initial=step, desc=f"td3 {spec.name}", unit="step", dynamic_ncols=tty,
-                   mininterval=1.0 if tty else 60.0, smoothing=0.05, ascii=not tty, ncols=None if tty else 110,
-                   file=sys.stderr if tty else _LineStream(sys.stderr))
+        bar = tqdm(
+            total=run.steps,
+            initial=step,
+            desc=f"td3 {spec.name}",
+            unit="step",
+            dynamic_ncols=tty,
+            mininterval=1.0 if tty else 60.0,
+            smoothing=0.05,
+            ascii=not tty,
+            ncols=None if tty else 110,
+            file=sys.stderr if tty else _LineStream(sys.stderr),
+        )
     window_t, window_step = time.time(), step
     last_metrics = None
     snap_set = set(run.snapshot_at)
@@ -387,25 +471,47 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
                 now = time.time()
                 sps = (step - window_step) / max(now - window_t, 1e-9)
                 window_t, window_step = now, step
-                _append_csv(run_dir / "metrics.csv", METRIC_COLUMNS, {
-                    "step": step, "wall_time_s": round(wall(), 1), "steps_per_s": round(sps, 2),
-                    **({"critic_loss": round(float(last_metrics["critic_loss"]), 5),
-                        "actor_loss": round(float(last_metrics["actor_loss"]), 5),
-                        "q_mean": round(float(last_metrics["q"]), 4)} if last_metrics else
-                       {"critic_loss": "", "actor_loss": "", "q_mean": ""})})
+                _append_csv(
+                    run_dir / "metrics.csv",
+                    METRIC_COLUMNS,
+                    {
+                        "step": step,
+                        "wall_time_s": round(wall(), 1),
+                        "steps_per_s": round(sps, 2),
+                        **(
+                            {
+                                "critic_loss": round(float(last_metrics["critic_loss"]), 5),
+                                "actor_loss": round(float(last_metrics["actor_loss"]), 5),
+                                "q_mean": round(float(last_metrics["q"]), 4),
+                            }
+                            if last_metrics
+                            else {"critic_loss": "", "actor_loss": "", "q_mean": ""}
+                        ),
+                    },
+                )
                 if bar is not None:
-                    bar.set_postfix({"eval": "-" if last_eval is None else f"{last_eval[0]:.1f}",
-                                     "steps/s": f"{sps:.1f}"}, refresh=False)
+                    bar.set_postfix(
+                        {"eval": "-" if last_eval is None else f"{last_eval[0]:.1f}", "steps/s": f"{sps:.1f}"},
+                        refresh=False,
+                    )
 
             evaluated = None
             if step % run.eval_every == 0 or step == run.steps:
-                r = evaluate(agent.act, run.domain, run.task, cfg.eval_episodes, EVAL_SEED,
-                             cfg.episode_steps, env=eval_env)
+                r = evaluate(
+                    agent.act, run.domain, run.task, cfg.eval_episodes, EVAL_SEED, cfg.episode_steps, env=eval_env
+                )
                 last_eval = (float(r.mean()), float(r.std()))
                 evaluated = last_eval[0]
-                _append_csv(run_dir / "eval.csv", EVAL_COLUMNS, {
-                    "step": step, "wall_time_s": round(wall(), 1), "mean_return": round(last_eval[0], 3),
-                    "std_return": round(last_eval[1], 3)})
+                _append_csv(
+                    run_dir / "eval.csv",
+                    EVAL_COLUMNS,
+                    {
+                        "step": step,
+                        "wall_time_s": round(wall(), 1),
+                        "mean_return": round(last_eval[0], 3),
+                        "std_return": round(last_eval[1], 3),
+                    },
+                )
                 if step in snap_set:
                     snapshots = [s for s in snapshots if s["step"] != step]
                     snapshots.append(save_snapshot(agent.actor, export_dir, step, evaluated))
@@ -432,8 +538,10 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
             if evaluated is not None and run.stop_at_return is not None and evaluated >= run.stop_at_return:
                 # Confirm with the final protocol on this actor before stopping.
                 r = evaluate(agent.act, run.domain, run.task, cfg.final_eval_episodes, FINAL_SEED, 1000, env=eval_env)
-                log(f"step {step}: eval {evaluated:.1f} >= --stop-at-return {run.stop_at_return}; "
-                    f"confirmation over {cfg.final_eval_episodes} x 1000 steps: {r.mean():.1f} ± {r.std():.1f}")
+                log(
+                    f"step {step}: eval {evaluated:.1f} >= --stop-at-return {run.stop_at_return}; "
+                    f"confirmation over {cfg.final_eval_episodes} x 1000 steps: {r.mean():.1f} ± {r.std():.1f}"
+                )
                 if r.mean() >= run.stop_at_return:
                     export_actor(agent.actor, export_dir, meta_for_export(step, *last_eval))
                     best = {"mean": max(best["mean"], evaluated), "step": step}
@@ -460,6 +568,8 @@ def train(run: RunConfig, overrides: dict | None = None, log: Callable[[str], No
     if stopped == "steps":
         checkpoint("steps")
         final_returns = final_measure()
-        log(f"{spec.name}: {step} steps; final {cfg.final_eval_episodes}-episode return "
-            f"{final_returns.mean():.1f} ± {final_returns.std():.1f}  ({wall():.0f} s of training)")
+        log(
+            f"{spec.name}: {step} steps; final {cfg.final_eval_episodes}-episode return "
+            f"{final_returns.mean():.1f} ± {final_returns.std():.1f}  ({wall():.0f} s of training)"
+        )
     return TrainResult(agent, step, collector.episodes, wall(), stopped, last_eval, final_returns)

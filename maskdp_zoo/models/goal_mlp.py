@@ -1,4 +1,5 @@
 """Goal-MLP: behaviour cloning on [s_i ; s_j] -> a_i (the paper's goal-conditioned BC baseline)."""
+
 from __future__ import annotations
 
 import torch

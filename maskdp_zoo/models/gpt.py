@@ -4,6 +4,7 @@
 - `GPTModel`: interleaved s/a tokens with causal attention; a state token predicts its action,
   an action token predicts the next state (next-token prediction).
 """
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """Transformer pieces shared by MaskDP and the GPT baselines (nanoGPT-style, pre-LN)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -28,6 +29,17 @@ def positions(table: torch.Tensor, length: int) -> torch.Tensor:
 
 
 class SelfAttention(nn.Module):
+    @staticmethod
+    def key_bias_mask(name: str, tensor: torch.Tensor) -> torch.Tensor:
+        """True on the entries of a state dict tensor that are attention key biases (the middle
+        third of `qkv.bias`). Softmax is shift-invariant, so their true gradient is zero and what
+        they receive is rounding noise."""
+        mask = torch.zeros_like(tensor, dtype=torch.bool)
+        if name.endswith("attn.qkv.bias"):
+            width = tensor.numel() // 3
+            mask[width : 2 * width] = True
+        return mask
+
     def __init__(self, width: int, heads: int):
         super().__init__()
         if width % heads:

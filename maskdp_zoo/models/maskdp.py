@@ -10,11 +10,11 @@ Downstream use is `inpaint`: any mix of known states and actions in, the complet
 trajectory out. Goal reaching and prompting are special cases of it (see policies/maskdp.py).
 States here are already standardised; the policy owns the statistics.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from maskdp_zoo.models.configs import MaskDPConfig
@@ -66,7 +66,9 @@ class MaskDPModel(nn.Module):
         n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
-        visible = self._drop_actions(interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng)
+        visible = self._drop_actions(
+            interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng
+        )
         return self._query_rows(visible, rng)
 
     def _query_rows(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
@@ -82,7 +84,7 @@ class MaskDPModel(nn.Module):
             h = int(rng.integers(0, T - 1))
             goals = rng.choice(np.arange(h + 1, T), size=min(int(rng.integers(0, 3)), T - 1 - h), replace=False)
             row = torch.zeros(2 * T, dtype=torch.bool)
-            row[0:2 * h:2] = row[1:2 * h:2] = True  # the history's states and actions
+            row[0 : 2 * h : 2] = row[1 : 2 * h : 2] = True  # the history's states and actions
             row[2 * h] = True  # the current state
             row[2 * torch.as_tensor(goals, dtype=torch.long)] = True
             visible[r] = row
@@ -124,8 +126,9 @@ class MaskDPModel(nn.Module):
         attn = None if not pad.any() else (~pad)[:, None, None, :]
         return self.encoder(x, attn_mask=attn), pad
 
-    def forward_decoder(self, latent: torch.Tensor, visible: torch.Tensor,
-                        valid: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward_decoder(
+        self, latent: torch.Tensor, visible: torch.Tensor, valid: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Put encoded tokens back in place among mask tokens and decode the full sequence.
 
         latent [B, K, W], visible [B, L] -> predicted states [B, T, D], actions [B, T, A].

@@ -11,9 +11,11 @@ gym-loop libraries expect:
 Observations are what the goal, multigoal and prompt envs emit (Dicts), single or batched.
 Training (`fit`) only needs `sample_batch` and `forward -> (loss, logs)` from a subclass.
 """
+
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -26,7 +28,17 @@ from torch import nn
 
 from maskdp_zoo import hub
 from maskdp_zoo.fileio import atomic_write, atomic_write_text
-from maskdp_zoo.models.configs import ModelConfig
+from maskdp_zoo.models.configs import ACTING_FIELDS, ModelConfig
+
+# The keys each env kind's observation must hold besides "observation", with their shapes per env:
+# D = obs dim, A = action dim, K = goals, C = prompt steps (free, but K must agree across keys).
+OBS_SCHEMA = {
+    "task": {},
+    "goal": {"desired_goal": ("D",), "time_left": (1,)},
+    "multigoal": {"goals": ("K", "D"), "time_left": ("K",)},
+    "prompt": {"prompt_observations": ("C", "D"), "prompt_actions": ("C", "A"), "time_left": (1,)},
+}
+MAX_STD = 1e6  # states further than this many training standard deviations are refused
 
 
 class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["maskdp", "decision-making"]):
@@ -90,26 +102,77 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                 self._memory.pop(int(i), None)
 
     def _check_obs(self, observation) -> tuple[dict[str, np.ndarray], bool]:
-        """Validate an env observation; return it as a batch dict and whether it was batched."""
+        """Validate an env observation; return it as a batch dict and whether it was batched.
+
+        Every key the policy reads is checked (see `OBS_SCHEMA`): present, numeric, the right
+        shape for this checkpoint, one batch size across keys, finite, `time_left >= 0`, prompt
+        actions inside [-1, 1], and states within `MAX_STD` standard deviations of the training
+        data (beyond that the network's float32 arithmetic overflows)."""
         if not isinstance(observation, dict):
-            raise ValueError(f"{type(self).__name__} acts on the Dict observations of the maskdp goal, multigoal "
-                             f"and prompt envs; got {type(observation).__name__}")
+            raise ValueError(
+                f"{type(self).__name__} acts on the Dict observations of the maskdp goal, multigoal "
+                f"and prompt envs; got {type(observation).__name__}"
+            )
         if "observation" not in observation:
             raise ValueError(f"observation dict lacks 'observation'; keys: {sorted(observation)}")
-        obs = {k: np.asarray(v, dtype=np.float32) for k, v in observation.items()}
+        obs = {}
+        for k, v in observation.items():
+            try:
+                obs[k] = np.asarray(v, dtype=np.float32)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"observation[{k!r}] is not a numeric array: {err}") from None
         D = self.config.obs_dim
         batched = obs["observation"].ndim == 2
-        if obs["observation"].shape[-1] != D or obs["observation"].ndim not in (1, 2):
-            raise ValueError(f"observation has shape {obs['observation'].shape}; this {self.config.model_type} "
-                             f"checkpoint ({self.config.domain or 'unknown domain'}) expects ({D},) or (N, {D})")
+        if obs["observation"].shape[-1:] != (D,) or obs["observation"].ndim not in (1, 2):
+            raise ValueError(
+                f"observation has shape {obs['observation'].shape}; this {self.config.model_type} "
+                f"checkpoint ({self.config.domain or 'unknown domain'}) expects ({D},) or (N, {D})"
+            )
+        if not batched:
+            obs = {k: v[None] for k, v in obs.items()}
+        kind = self.kind_of(obs)
+        n = len(obs["observation"])
+        sizes = {"D": D, "A": self.config.action_dim}
+        for key, trailing in OBS_SCHEMA[kind].items():
+            if key not in obs:
+                raise ValueError(f"a {kind} observation needs {key!r}; got keys {sorted(obs)}")
+            v = obs[key]
+            want = tuple(sizes.get(t, t) for t in trailing)
+            free = {i for i, t in enumerate(trailing) if t in ("K", "C")}
+            ok = (
+                v.ndim == 1 + len(trailing)
+                and v.shape[0] == n
+                and all(i in free or v.shape[1 + i] == w for i, w in enumerate(want))
+            )
+            if ok and kind == "multigoal" and key == "time_left":
+                ok = v.shape[1] == obs["goals"].shape[1]
+            if not ok:
+                shown = "(" + ", ".join(map(str, want)) + ")"
+                raise ValueError(
+                    f"observation[{key!r}] has shape {v.shape[1:] if batched else v.shape[1:]} "
+                    f"{'for a batch of ' + str(n) if batched else ''}; expected {shown} per env "
+                    f"(K goals, C prompt steps) for this {self.config.domain or ''} checkpoint"
+                    + (f", with the batch size {n} of 'observation'" if batched else "")
+                )
         for k, v in obs.items():
             if not np.all(np.isfinite(v)):
                 raise ValueError(f"observation[{k!r}] contains NaN or inf")
-        if not batched:
-            obs = {k: v[None] for k, v in obs.items()}
+        if "time_left" in obs and (obs["time_left"] < 0).any():
+            raise ValueError(f"observation['time_left'] must be >= 0; got {obs['time_left'].min():g}")
+        if "prompt_actions" in obs and (np.abs(obs["prompt_actions"]) > 1 + 1e-6).any():
+            raise ValueError("observation['prompt_actions'] lies outside the action space [-1, 1]")
+        mean, std = self.state_mean.cpu().numpy(), self.state_std.cpu().numpy()
+        for k in ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations"):
+            if k in obs and (np.abs(obs[k] - mean) > MAX_STD * std).any():
+                raise ValueError(
+                    f"observation[{k!r}] is more than {MAX_STD:.0e} standard deviations from the "
+                    f"training data (largest |value| {np.abs(obs[k]).max():.3g}); this model is not "
+                    "defined there"
+                )
         return obs, batched
 
     def kind_of(self, obs: dict[str, np.ndarray]) -> str:
+        """The env kind an observation comes from, by the keys the maskdp envs emit."""
         if "goals" in obs:
             kind = "multigoal"
         elif "prompt_observations" in obs:
@@ -119,8 +182,10 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         else:
             kind = "task"
         if kind not in self.supported_kinds:
-            raise ValueError(f"{type(self).__name__} acts in {list(self.supported_kinds)} envs; this observation "
-                             f"(keys {sorted(obs)}) is from a {kind} env")
+            raise ValueError(
+                f"{type(self).__name__} acts in {list(self.supported_kinds)} envs; this observation "
+                f"(keys {sorted(obs)}) is from a {kind} env"
+            )
         return kind
 
     def pursued_goal(self, time_left: np.ndarray) -> int:
@@ -136,9 +201,15 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         return int(ahead[0] if ahead.size else open_[0] if open_.size else len(tl) - 1)
 
     def _memory_of(self, i: int, time_left: float | None) -> dict:
-        """Per-env memory; a time budget that went up means a new episode began."""
+        """Per-env memory. An env the caller marks as starting an episode (`predict`'s
+        `episode_start`, or `reset(env_ids)`) always starts afresh. Besides, a step continues an
+        episode only if its time budget is exactly one less than at the env's previous call: any
+        other budget (a new episode of any length, a skipped step) starts a new episode. This
+        holds under both autoreset conventions (SB3's, where `episode_start` marks the reset
+        observation, and Gymnasium's next-step autoreset, where the step after `done` is a
+        no-op whose observation is the old episode's last)."""
         mem = self._memory.get(i)
-        if mem is not None and time_left is not None and time_left > mem.get("time_left", np.inf):
+        if mem is not None and time_left is not None and time_left != mem.get("time_left", np.inf) - 1:
             mem = None
         if mem is None:
             mem = self._memory[i] = {}
@@ -156,16 +227,37 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             actions = np.asarray(self._act_batch(obs, self.kind_of(obs)), dtype=np.float32)
         finally:
             self.train(was_training)
+        if not np.isfinite(actions).all():  # never hand out, or remember, a NaN plan
+            bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
+            self.reset(bad)
+            raise FloatingPointError(
+                f"the model produced non-finite actions for env(s) {bad.tolist()}; their memory was cleared"
+            )
         return actions if batched else actions[0]
 
     def _act_batch(self, obs: dict[str, np.ndarray], kind: str) -> np.ndarray:
         raise NotImplementedError
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        """SB3-style: returns (action, state). `episode_start` [N] bool clears those envs' memory."""
-        if episode_start is not None:
-            starts = np.atleast_1d(np.asarray(episode_start, dtype=bool))
-            self.reset(np.flatnonzero(starts))
+        """SB3-style: returns (action, state). `episode_start` (one bool per env: [N] for a batch,
+        a bool or [1] for one observation) says which envs began an episode and clears their
+        memory (see `_memory_of` for the rest)."""
+        if episode_start is None:
+            return self.act(observation), state
+        states = observation.get("observation") if isinstance(observation, dict) else None
+        n = len(states) if np.ndim(states) == 2 else None
+        raw = np.asarray(episode_start)
+        if (
+            raw.dtype.kind not in "biu"
+            or raw.ndim > 1
+            or (n is not None and raw.shape != (n,))
+            or (n is None and raw.size != 1)
+        ):
+            raise ValueError(
+                f"episode_start must hold one bool per env ({'shape (' + str(n) + ',)' if n else 'one value'}"
+                f" for this observation); got {raw.dtype} of shape {raw.shape}"
+            )
+        self.reset(np.flatnonzero(np.atleast_1d(raw).astype(bool)))
         return self.act(observation), state
 
     def check_env(self, env) -> None:
@@ -175,8 +267,10 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         space = getattr(env, "single_observation_space", None) or env.observation_space
         obs_space = space["observation"] if hasattr(space, "spaces") and "observation" in space.spaces else space
         if obs_space.shape[-1] != self.config.obs_dim:
-            raise ValueError(f"env observations have {obs_space.shape[-1]} dims; this checkpoint was trained on "
-                             f"{self.config.domain} with {self.config.obs_dim}")
+            raise ValueError(
+                f"env observations have {obs_space.shape[-1]} dims; this checkpoint was trained on "
+                f"{self.config.domain} with {self.config.obs_dim}"
+            )
         if spec is not None and self.config.domain and spec.domain != self.config.domain:
             raise ValueError(f"checkpoint is for domain {self.config.domain!r}; env is {spec.name}")
 
@@ -184,33 +278,77 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
     def _save_pretrained(self, save_directory: Path) -> None:
         """config.json + model.safetensors (+ the model card README.md), each written atomically."""
         save_directory = Path(save_directory)
-        tensors = {k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
-                   for k, v in self.state_dict().items()}
+        tensors = {
+            k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
+            for k, v in self.state_dict().items()
+        }
         atomic_write(save_directory / hub.WEIGHTS_NAME, lambda p: save_file(tensors, p, metadata={"format": "pt"}))
         config = self.config.to_dict()
         atomic_write_text(save_directory / hub.CONFIG_NAME, json.dumps(config, indent=2, sort_keys=True) + "\n")
+        hub.write_manifest(save_directory)
         card = self.model_card or f"# {config['model_type']} ({config['domain']})\n\nA maskdp-zoo checkpoint.\n"
         atomic_write_text(save_directory / "README.md", card)
 
     @classmethod
     def from_pretrained(cls, pretrained_model_name_or_path, **overrides):
-        """Load a checkpoint by local path, bundled name or Hub repo id; `overrides` set config
-        fields such as `mode="open-loop"` or `goal_slack=2`."""
-        directory = hub.resolve(pretrained_model_name_or_path, cache_dir=overrides.pop("cache_dir", None),
-                                revision=overrides.pop("revision", None))
+        """Load a checkpoint by local path, bundled name or Hub repo id; `overrides` set acting
+        fields such as `mode="open-loop"` or `goal_slack=2` (architecture fields are refused).
+
+        The files are checked against the checkpoint's sha256 manifest, and its config.json must
+        hold every field of its config class with the right types (an older checkpoint is
+        upgraded once with `maskdp_zoo.hub.upgrade_checkpoint(dir)`)."""
+        directory = hub.resolve(
+            pretrained_model_name_or_path,
+            cache_dir=overrides.pop("cache_dir", None),
+            revision=overrides.pop("revision", None),
+        )
+        if not hub.verify_manifest(directory):
+            warnings.warn(
+                f"{directory} has no {hub.MANIFEST_NAME}, so its files cannot be verified; "
+                "maskdp_zoo.hub.upgrade_checkpoint(dir) writes one",
+                stacklevel=2,
+            )
+        config = hub.read_config(directory)
+        if not isinstance(config, dict):
+            raise ValueError(
+                f"{directory}/{hub.CONFIG_NAME} must be a JSON object of config fields; got {type(config).__name__}"
+            )
         return super().from_pretrained(directory, **overrides)
 
     @classmethod
-    def _from_pretrained(cls, *, model_id, revision=None, cache_dir=None, force_download=False,
-                         local_files_only=False, token=None, config=None, map_location="cpu", **overrides):
+    def _from_pretrained(
+        cls,
+        *,
+        model_id,
+        revision=None,
+        cache_dir=None,
+        force_download=False,
+        local_files_only=False,
+        token=None,
+        config=None,
+        map_location="cpu",
+        **overrides,
+    ):
         if config is None:
             config = hub.read_config(model_id)
         config = dict(config)
         unknown = sorted(set(overrides) - set(cls.config_class.__dataclass_fields__))
         if unknown:
-            raise ValueError(f"unknown override(s) {unknown} for {cls.__name__}; config fields are "
-                             f"{sorted(cls.config_class.__dataclass_fields__)}")
-        policy = cls(cls.config_class.from_dict({**config, **overrides}))
+            raise ValueError(
+                f"unknown override(s) {unknown} for {cls.__name__}; the fields that can be set at "
+                f"load are the acting fields {list(ACTING_FIELDS)}"
+            )
+        fixed = sorted(set(overrides) - set(ACTING_FIELDS))
+        if fixed:
+            raise ValueError(
+                f"{fixed} are architecture or training fields, fixed by the trained weights; only "
+                f"acting fields can be set at load: {list(ACTING_FIELDS)}"
+            )
+        try:
+            config = cls.config_class.from_dict(config, require_all=True)
+        except ValueError as err:
+            raise ValueError(f"{model_id}/{hub.CONFIG_NAME}: {err}") from None
+        policy = cls(cls.config_class.from_dict({**config.to_dict(), **overrides}))
         path = Path(model_id) / hub.WEIGHTS_NAME
         try:
             state = load_file(str(path), device=map_location)
@@ -229,10 +367,14 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         missing = sorted(set(own) - set(state))
         unexpected = sorted(set(state) - set(own))
         if missing or unexpected:
-            raise ValueError(f"{source} does not match {type(self).__name__}({self.config.model_type}): "
-                             f"missing weights {missing[:8]}{' ...' if len(missing) > 8 else ''}, "
-                             f"unexpected weights {unexpected[:8]}{' ...' if len(unexpected) > 8 else ''}")
-        wrong = [f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape]
+            raise ValueError(
+                f"{source} does not match {type(self).__name__}({self.config.model_type}): "
+                f"missing weights {missing[:8]}{' ...' if len(missing) > 8 else ''}, "
+                f"unexpected weights {unexpected[:8]}{' ...' if len(unexpected) > 8 else ''}"
+            )
+        wrong = [
+            f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape
+        ]
         if wrong:
             raise ValueError(f"{source} has tensors of the wrong shape for this config (file vs model): {wrong[:5]}")
         self.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()}, strict=True)

@@ -4,6 +4,7 @@ They share MaskDP's interface, so a comparison is one line. All act closed-loop:
 from the current state and goal; Goal-GPT from the growing observation history paired with the
 current goal; GPT from the last observed state-action pairs (the prompt, then its own steps).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -39,8 +40,11 @@ class GoalMLP(Policy):
         i = rng.integers(0, T - 1, size=batch_size)
         j = i + 1 + np.floor(rng.random(batch_size) * (T - 1 - i)).astype(np.int64)  # i < j <= T-1
         rows = np.arange(batch_size)
-        return {"state": to_tensor(states[rows, i]), "goal": to_tensor(states[rows, j]),
-                "action": to_tensor(actions[rows, i])}
+        return {
+            "state": to_tensor(states[rows, i]),
+            "goal": to_tensor(states[rows, j]),
+            "action": to_tensor(actions[rows, i]),
+        }
 
     def forward(self, batch):
         pred = self.model(self.normalize(batch["state"]), self.normalize(batch["goal"]))
@@ -65,7 +69,11 @@ class GoalGPT(Policy):
     def sample_batch(self, dataset, batch_size, rng):
         T = self.config.context
         states, actions = dataset.sample(batch_size, T + 1, rng)  # goal = state T
-        return {"states": to_tensor(states[:, :T]), "goal": to_tensor(states[:, T]), "actions": to_tensor(actions[:, :T])}
+        return {
+            "states": to_tensor(states[:, :T]),
+            "goal": to_tensor(states[:, T]),
+            "actions": to_tensor(actions[:, :T]),
+        }
 
     def forward(self, batch):
         pred = self.model(self.normalize(batch["states"]), self.normalize(batch["goal"]))

@@ -14,6 +14,7 @@ query longer than the trained context interpolates the positional table
 (`long_queries="interpolate"`, the paper's way) or keeps only the goals inside the context
 (`long_queries="window"`; in closed loop the later goals come into view as time passes).
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -59,8 +60,11 @@ class MaskDP(Policy):
     def sample_batch(self, dataset, batch_size, rng):
         T = self.config.context
         states, actions = dataset.sample(batch_size, T, rng)
-        return {"states": to_tensor(states), "actions": to_tensor(actions),
-                "visible": self.model.random_masking(batch_size, T, rng)}
+        return {
+            "states": to_tensor(states),
+            "actions": to_tensor(actions),
+            "visible": self.model.random_masking(batch_size, T, rng),
+        }
 
     def forward(self, batch):
         states = self.normalize(batch["states"])  # [B, T, D]
@@ -81,8 +85,10 @@ class MaskDP(Policy):
             states, actions, state_mask, action_mask = states[None], actions[None], state_mask[None], action_mask[None]
         B, T = states.shape[:2]
         if states.shape[2] != self.config.obs_dim or actions.shape != (B, T, self.config.action_dim):
-            raise ValueError(f"inpaint needs states [B, T, {self.config.obs_dim}] and actions [B, T, "
-                             f"{self.config.action_dim}]; got {states.shape} and {actions.shape}")
+            raise ValueError(
+                f"inpaint needs states [B, T, {self.config.obs_dim}] and actions [B, T, "
+                f"{self.config.action_dim}]; got {states.shape} and {actions.shape}"
+            )
         if state_mask.shape != (B, T) or action_mask.shape != (B, T):
             raise ValueError(f"masks must be [B, T] = {(B, T)}; got {state_mask.shape} and {action_mask.shape}")
         if not (state_mask.any(1) | action_mask.any(1)).all():
@@ -92,8 +98,9 @@ class MaskDP(Policy):
                 raise ValueError(f"known {name} contain NaN or inf")
         s = self.normalize(to_tensor(np.where(state_mask[..., None], states, 0.0)))
         lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
-        pred_s, pred_a = self.model.inpaint(s, to_tensor(actions), torch.from_numpy(state_mask),
-                                            torch.from_numpy(action_mask), lengths)
+        pred_s, pred_a = self.model.inpaint(
+            s, to_tensor(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths
+        )
         out_s = np.where(state_mask[..., None], states, self.unnormalize(pred_s).numpy())
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
@@ -118,17 +125,27 @@ class MaskDP(Policy):
             for r, i in enumerate(idx):
                 q = queries[i]
                 n = len(q["state_mask"])
-                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n], lengths[r] = q["states"], q["actions"], q["state_mask"], q["action_mask"], n
+                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n], lengths[r] = (
+                    q["states"],
+                    q["actions"],
+                    q["state_mask"],
+                    q["action_mask"],
+                    n,
+                )
             _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
             for r, i in enumerate(idx):
-                plans[i] = acts[r, :lengths[r]]
+                plans[i] = acts[r, : lengths[r]]
         return plans
 
     # ------------------------------------------------------------------ acting
     def _empty(self, L):
         D, A = self.config.obs_dim, self.config.action_dim
-        return {"states": np.zeros((L, D), np.float32), "actions": np.zeros((L, A), np.float32),
-                "state_mask": np.zeros(L, bool), "action_mask": np.zeros(L, bool)}
+        return {
+            "states": np.zeros((L, D), np.float32),
+            "actions": np.zeros((L, A), np.float32),
+            "state_mask": np.zeros(L, bool),
+            "action_mask": np.zeros(L, bool),
+        }
 
     def _goal_query(self, state, goals, time_left, slack, history=()):
         """The episode's last observed (state, action) pairs `history` (if any) at steps 0..h-1,
@@ -142,7 +159,7 @@ class MaskDP(Policy):
             last = p
         if self.config.long_queries == "window" and steps:  # only the goals inside the context (at least one)
             inside = [p for p in steps if p < self.config.context] or steps[:1]
-            goals, steps, last = goals[:len(inside)], inside, inside[-1]
+            goals, steps, last = goals[: len(inside)], inside, inside[-1]
         L = max(last + 1, self.config.context) if self.config.query_window == "context" else last + 1
         q = self._empty(L)
         for j, (s, a) in enumerate(history):
@@ -164,7 +181,7 @@ class MaskDP(Policy):
         L = max(C + 2, min(self.config.context, C + 1 + int(time_left)))
         q = self._empty(L)
         q["states"][:C], q["actions"][:C] = hist_obs, hist_act
-        q["state_mask"][:C + 1], q["action_mask"][:C] = True, True
+        q["state_mask"][: C + 1], q["action_mask"][:C] = True, True
         q["states"][C] = state
         return q, C
 
@@ -184,17 +201,27 @@ class MaskDP(Policy):
                 q, first = self._prompt_query(obs["observation"][i], mem["hist_obs"], mem["hist_act"], tl[0])
             elif kind == "multigoal":  # the pursued goal and every later one
                 k = self.pursued_goal(tl)
-                q, first, end = self._goal_query(obs["observation"][i], obs["goals"][i][k:], tl[k:],
-                                                 self.config.multigoal_slack, self._goal_history(mem, tl[k:]))
+                q, first, end = self._goal_query(
+                    obs["observation"][i],
+                    obs["goals"][i][k:],
+                    tl[k:],
+                    self.config.multigoal_slack,
+                    self._goal_history(mem, tl[k:]),
+                )
             else:
-                q, first, end = self._goal_query(obs["observation"][i], [obs["desired_goal"][i]], tl,
-                                                 self.config.goal_slack, self._goal_history(mem, tl))
+                q, first, end = self._goal_query(
+                    obs["observation"][i],
+                    [obs["desired_goal"][i]],
+                    tl,
+                    self.config.goal_slack,
+                    self._goal_history(mem, tl),
+                )
             if kind == "prompt":
                 end = len(q["state_mask"])
             queries.append(q)
             owners.append((i, first, end))
         for (i, first, end), plan in zip(owners, self._inpaint_queries(queries)):
-            self._memory[i]["queue"] = list(plan[first:max(end, first + 1)])
+            self._memory[i]["queue"] = list(plan[first : max(end, first + 1)])
         for i in range(N):
             mem = self._memory[i]
             actions[i] = mem["queue"].pop(0)
@@ -202,7 +229,8 @@ class MaskDP(Policy):
                 mem["queue"] = []
             if kind != "prompt" and self.config.goal_history > 0:  # what was just done, for later queries
                 mem["goal_hist"] = (mem.get("goal_hist", []) + [(obs["observation"][i].copy(), actions[i].copy())])[
-                    -self.config.goal_history:]
+                    -self.config.goal_history :
+                ]
             if kind == "prompt":  # slide the prompt window over what was just done
                 mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i].copy()])[1:]
                 mem["hist_act"] = (mem["hist_act"] + [actions[i].copy()])[1:]

@@ -1,4 +1,5 @@
 """`fit`: the one training loop every policy shares (single process or DDP under torchrun)."""
+
 from __future__ import annotations
 
 import csv
@@ -15,15 +16,39 @@ import torch.distributed as dist
 from tqdm.auto import tqdm
 
 from maskdp_zoo.models.configs import ACTING_FIELDS, TrainConfig
-from maskdp_zoo.training.checkpoint import STATE_NAME, load_training_state, save_training_state
+from maskdp_zoo.training.checkpoint import (
+    STATE_NAME,
+    checkpoint_steps,
+    load_training_state,
+    remove_stale_temporaries,
+    save_training_state,
+)
 
 _ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for an exact resume
 
 
-def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weight_decay=None, seed=None,
-        run_dir=None, log_every=None, checkpoint_every=None, resume=True, progress=True,
-        config: TrainConfig | None = None, tensorboard=False, stop_after=None, device=None,
-        snapshot_at=()) -> dict:
+def fit(
+    policy,
+    dataset,
+    steps=None,
+    batch_size=None,
+    lr=None,
+    betas=None,
+    weight_decay=None,
+    seed=None,
+    run_dir=None,
+    log_every=None,
+    checkpoint_every=None,
+    resume=True,
+    progress=True,
+    config: TrainConfig | None = None,
+    tensorboard=False,
+    stop_after=None,
+    device=None,
+    snapshot_at=(),
+    keep_checkpoints=None,
+    allow_data_change=False,
+) -> dict:
     """Train `policy` on `dataset` with Adam; returns {"history", "final", "step", "run_dir"}.
 
     Arguments left as None come from `config` (a `TrainConfig`, default `TrainConfig()`):
@@ -33,6 +58,8 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     `np.random.default_rng(seed)` every batch is drawn from. log_every: a row of log means
     (step, the policy's logs, lr, wall_time_s) every this many steps and at the end.
     checkpoint_every: steps between training-state checkpoints (see `training.checkpoint`).
+    keep_checkpoints: how many of the newest checkpoints to keep (default 2); resuming falls
+    back to an older one when the newest does not verify.
 
     run_dir: where ``log.csv``, checkpoints, ``final/`` (`save_pretrained`) and, with
     `tensorboard=True` (if installed), ``tb/`` go; None trains without writing anything.
@@ -42,7 +69,13 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     checkpoint); for tests. device: "cpu", "cuda", ... (default: where the policy is, or
     cuda:LOCAL_RANK under torchrun with CUDA). snapshot_at: steps at which the policy is also
     saved, loadable, to ``snapshots/step-<step>/``, and then at the last step too (a learning
-    curve can then be evaluated).
+    curve can then be evaluated). allow_data_change: resume even though `dataset` is not the
+    data the run was trained on (its fingerprint differs); refused by default.
+
+    Safety: before the first step the data is checked against the policy (dimensions, finite
+    values, actions inside [-1, 1]); a non-finite loss or gradient stops training with a
+    FloatingPointError naming the step, before anything of that step is written, so the last
+    good checkpoint survives.
 
     DDP: if torch.distributed is initialised, or torchrun set RANK/WORLD_SIZE (then the
     group is created here: NCCL on CUDA, gloo on CPU), the policy is wrapped in
@@ -50,11 +83,23 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     W-process run equals a 1-process run with the same batch_size up to float rounding. Only
     rank 0 writes; all ranks read run_dir to resume, so it must be on a shared filesystem.
     """
-    given = dict(steps=steps, batch_size=batch_size, lr=lr, betas=betas, weight_decay=weight_decay, seed=seed,
-                 log_every=log_every, checkpoint_every=checkpoint_every)
+    given = dict(
+        steps=steps,
+        batch_size=batch_size,
+        lr=lr,
+        betas=betas,
+        weight_decay=weight_decay,
+        seed=seed,
+        log_every=log_every,
+        checkpoint_every=checkpoint_every,
+        keep_checkpoints=keep_checkpoints,
+    )
     cfg = dataclasses.replace(config or TrainConfig(), **{k: v for k, v in given.items() if v is not None})
-    if cfg.steps < 0 or cfg.batch_size < 1 or cfg.log_every < 1 or cfg.checkpoint_every < 1:
-        raise ValueError(f"need steps >= 0 and batch_size, log_every, checkpoint_every >= 1; got {cfg}")
+    if cfg.steps < 0 or min(cfg.batch_size, cfg.log_every, cfg.checkpoint_every, cfg.keep_checkpoints) < 1:
+        raise ValueError(
+            f"need steps >= 0 and batch_size, log_every, checkpoint_every, keep_checkpoints >= 1; got {cfg}"
+        )
+    fingerprint = check_dataset(policy, dataset)
     snapshots = {int(s) for s in snapshot_at}
     if any(s < 1 for s in snapshots):
         raise ValueError(f"snapshot_at steps must be >= 1; got {sorted(snapshots)}")
@@ -66,7 +111,9 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     policy.to(device).train()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    opt_cls, extra = (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
+    opt_cls, extra = (
+        (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
+    )
     optimizer = opt_cls(policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), **extra)
     train_args = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items() if k in _ARGS}
 
@@ -74,17 +121,31 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
     model_config = trained_config(policy)
     if run_dir is not None and resume:
         check_same_config(run_dir, model_config, default_config(policy))  # before the weights are overwritten
+    if run_dir is not None and rank == 0 and run_dir.is_dir():
+        remove_stale_temporaries(run_dir)
     meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
     if meta is not None:
+        trained_on = meta.get("data_fingerprint")
+        if trained_on is not None and fingerprint is not None and trained_on != fingerprint and not allow_data_change:
+            raise ValueError(
+                f"{run_dir} was trained on other data (fingerprint {trained_on[:12]}..., this dataset "
+                f"{fingerprint[:12]}...); pass allow_data_change=True to continue it on this data, "
+                "or train in another run_dir"
+            )
         step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
         changed = {k: (meta["train_args"].get(k), v) for k, v in train_args.items() if meta["train_args"].get(k) != v}
         if changed:
-            warnings.warn(f"resuming {run_dir} with changed arguments (checkpoint, now): {changed}; not an exact resume", stacklevel=2)
+            warnings.warn(
+                f"resuming {run_dir} with changed arguments (checkpoint, now): {changed}; not an exact resume",
+                stacklevel=2,
+            )
     elif bool((policy.state_std == 1).all()) and bool((policy.state_mean == 0).all()):
         policy.set_normalization(dataset.state_stats())
     model = policy
     if world > 1:
-        model = torch.nn.parallel.DistributedDataParallel(policy, device_ids=[device.index] if device.type == "cuda" else None)
+        model = torch.nn.parallel.DistributedDataParallel(
+            policy, device_ids=[device.index] if device.type == "cuda" else None
+        )
 
     writes = rank == 0 and run_dir is not None
     log_path = run_dir / "log.csv" if writes else None
@@ -94,8 +155,13 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
         _rewrite_log(log_path, history)
         if tensorboard:
             writer = _tensorboard(run_dir / "tb", purge_step=step + 1 if step else None)
-    bar = tqdm(total=cfg.steps, initial=step, disable=not progress or rank != 0, desc=f"fit {type(policy).__name__}",
-               dynamic_ncols=True)
+    bar = tqdm(
+        total=cfg.steps,
+        initial=step,
+        disable=not progress or rank != 0,
+        desc=f"fit {type(policy).__name__}",
+        dynamic_ncols=True,
+    )
     start = time.perf_counter()
     try:
         while step < cfg.steps:
@@ -103,6 +169,7 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
             loss, logs = model(batch)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
+            check_finite(step + 1, loss, policy, run_dir)
             optimizer.step()
             step += 1
             for k, v in {"n": 1.0, **logs}.items():
@@ -110,8 +177,12 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
             bar.update(1)
             bar.set_postfix(loss=f"{float(logs['loss'] if 'loss' in logs else loss.item()):.4f}", refresh=False)
             if step % cfg.log_every == 0 or step == cfg.steps:
-                row = {"step": step, **_means(accum, world, device), "lr": cfg.lr,
-                       "wall_time_s": round(wall + time.perf_counter() - start, 3)}
+                row = {
+                    "step": step,
+                    **_means(accum, world, device),
+                    "lr": cfg.lr,
+                    "wall_time_s": round(wall + time.perf_counter() - start, 3),
+                }
                 history.append(row)
                 accum = {}
                 if writes:
@@ -121,10 +192,23 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
                         if k != "step":
                             writer.add_scalar(f"train/{k}", v, step)
             if writes and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
-                save_training_state(run_dir, step, policy, optimizer, rng, extra={
-                    "history": history, "log_accum": accum, "train_args": train_args, "world_size": world,
-                    "model_config": model_config,
-                    "wall_time_s": wall + time.perf_counter() - start})
+                save_training_state(
+                    run_dir,
+                    step,
+                    policy,
+                    optimizer,
+                    rng,
+                    extra={
+                        "history": history,
+                        "log_accum": accum,
+                        "train_args": train_args,
+                        "world_size": world,
+                        "model_config": model_config,
+                        "data_fingerprint": fingerprint,
+                        "wall_time_s": wall + time.perf_counter() - start,
+                    },
+                    keep=cfg.keep_checkpoints,
+                )
             if writes and (step in snapshots or (snapshots and step == cfg.steps)):
                 policy.save_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
             if stop_after is not None and step >= stop_after:
@@ -140,8 +224,48 @@ def fit(policy, dataset, steps=None, batch_size=None, lr=None, betas=None, weigh
         policy.train(was_training)
         if created:
             dist.destroy_process_group()
-    return {"history": history, "final": history[-1] if history else {}, "step": step,
-            "run_dir": str(run_dir) if run_dir is not None else None}
+    return {
+        "history": history,
+        "final": history[-1] if history else {},
+        "step": step,
+        "run_dir": str(run_dir) if run_dir is not None else None,
+    }
+
+
+def check_dataset(policy, dataset) -> str | None:
+    """Check a TrajectoryDataset against the policy before any step: dimensions, finite values,
+    actions inside [-1, 1]. Returns the data's fingerprint (None for other dataset types)."""
+    if not hasattr(dataset, "fingerprint"):
+        return None
+    config = getattr(policy, "config", None)
+    want = (getattr(config, "obs_dim", dataset.obs_dim), getattr(config, "action_dim", dataset.action_dim))
+    if (dataset.obs_dim, dataset.action_dim) != want:
+        raise ValueError(
+            f"dataset has observations of {dataset.obs_dim} and actions of {dataset.action_dim} dims; "
+            f"this policy expects {want[0]} and {want[1]}"
+            + (f" ({config.domain})" if getattr(config, "domain", None) else "")
+        )
+    dataset.check_values()
+    return dataset.fingerprint()
+
+
+def check_finite(step: int, loss: torch.Tensor, policy, run_dir) -> None:
+    """Raise FloatingPointError if the loss or any gradient is NaN or infinite (before the
+    optimizer applies it, so nothing of this step is written)."""
+    grads = [p.grad for p in policy.parameters() if p.grad is not None]
+    finite = bool(torch.isfinite(loss.detach()).all())
+    if finite and grads:
+        finite = bool(torch.isfinite(torch.stack(torch._foreach_norm(grads))).all())
+    if finite:
+        return
+    kept = ""
+    if run_dir is not None and checkpoint_steps(run_dir):
+        kept = f"; the last good checkpoint (step {max(checkpoint_steps(run_dir))}) in {run_dir} is kept"
+    what = "loss" if not bool(torch.isfinite(loss.detach()).all()) else "gradient"
+    raise FloatingPointError(
+        f"non-finite {what} at step {step} (loss {float(loss.detach())}); training stopped "
+        f"before that step was applied{kept}. Check the data and the learning rate."
+    )
 
 
 def _distributed(policy, device):
@@ -170,8 +294,10 @@ def _shard(batch, rank, world, batch_size, device):
     out = {}
     for k, v in batch.items():
         if v.shape[0] != batch_size:
-            raise ValueError(f"sample_batch returned {k!r} with first dim {v.shape[0]}, not the batch size {batch_size}")
-        out[k] = v[rank * per:(rank + 1) * per].to(device, non_blocking=True)
+            raise ValueError(
+                f"sample_batch returned {k!r} with first dim {v.shape[0]}, not the batch size {batch_size}"
+            )
+        out[k] = v[rank * per : (rank + 1) * per].to(device, non_blocking=True)
     return out
 
 
@@ -247,7 +373,12 @@ def check_same_config(run_dir: Path, model_config: dict | None, defaults: dict |
     saved = {**(defaults or {}), **saved}
     if saved == model_config:
         return
-    diff = {k: (saved.get(k), model_config.get(k)) for k in sorted(set(saved) | set(model_config))
-            if saved.get(k) != model_config.get(k)}
-    raise ValueError(f"{run_dir} holds a run of another model config (checkpoint, this policy): {diff}; resume "
-                     "it with its own config, or train this one in another run_dir")
+    diff = {
+        k: (saved.get(k), model_config.get(k))
+        for k in sorted(set(saved) | set(model_config))
+        if saved.get(k) != model_config.get(k)
+    }
+    raise ValueError(
+        f"{run_dir} holds a run of another model config (checkpoint, this policy): {diff}; resume "
+        "it with its own config, or train this one in another run_dir"
+    )

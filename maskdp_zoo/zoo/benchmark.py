@@ -7,15 +7,21 @@ Methods per kind (every one gets the same env budget):
 Models missing from the zoo are skipped and listed in the result; a domain with no zoo model at
 all is skipped whole (random included), so the command covers whatever the zoo holds.
 """
+
 from __future__ import annotations
 
-from envs.tasks import TASKS, task_spec
+from maskdp_envs.tasks import TASKS, task_spec
 from maskdp_zoo.evaluation import RandomPolicy, evaluate
 from maskdp_zoo.hub import bundled_names
 from maskdp_zoo.policies import from_pretrained
 
-GOAL_METHODS = (("maskdp", "closed-loop"), ("maskdp", "open-loop"), ("goal-mlp", None), ("goal-gpt", None),
-                ("random", None))
+GOAL_METHODS = (
+    ("maskdp", "closed-loop"),
+    ("maskdp", "open-loop"),
+    ("goal-mlp", None),
+    ("goal-gpt", None),
+    ("random", None),
+)
 PROMPT_METHODS = (("maskdp", "closed-loop"), ("maskdp", "open-loop"), ("gpt", None))
 
 
@@ -30,8 +36,16 @@ def _policy(model_type, mode, domain, seed):
     return from_pretrained(f"{model_type}-{domain}", **({"mode": mode} if mode else {}))
 
 
-def run_benchmark(domains=tuple(TASKS), kinds=("goal", "multigoal", "prompt"), seeds=(0, 1, 2), limit=None,
-                  num_envs=16, horizons=(20, 40, 60), progress=True, log=print) -> dict:
+def run_benchmark(
+    domains=tuple(TASKS),
+    kinds=("goal", "multigoal", "prompt"),
+    seeds=(0, 1, 2),
+    limit=None,
+    num_envs=16,
+    horizons=(20, 40, 60),
+    progress=True,
+    log=print,
+) -> dict:
     available = set(bundled_names())
     results, missing = [], []
     for domain in domains:
@@ -47,13 +61,25 @@ def run_benchmark(domains=tuple(TASKS), kinds=("goal", "multigoal", "prompt"), s
                     continue
                 policy = _policy(model_type, mode, domain, seed=0)
                 for task in TASKS[domain]:
-                    for h in (horizons if kind == "prompt" else (None,)):
-                        r = evaluate(policy, f"{domain}-{task}", kind, seeds=seeds, num_envs=num_envs, limit=limit,
-                                     horizon=h or 60, progress=progress)
+                    for h in horizons if kind == "prompt" else (None,):
+                        r = evaluate(
+                            policy,
+                            f"{domain}-{task}",
+                            kind,
+                            seeds=seeds,
+                            num_envs=num_envs,
+                            limit=limit,
+                            horizon=h or 60,
+                            progress=progress,
+                        )
                         r["method"] = method_label(model_type, mode)
                         r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
                         results.append(r)
-                        log(f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: "
-                            + ", ".join(f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}"
-                                        for k, v in r["summary"].items()))
+                        log(
+                            f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: "
+                            + ", ".join(
+                                f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}"
+                                for k, v in r["summary"].items()
+                            )
+                        )
     return {"results": results, "missing": sorted(set(missing)), "seeds": list(seeds), "limit": limit}

@@ -5,25 +5,30 @@ was evaluated keeps its rows in `checkpoints/<name>/results.json`, each with the
 printed it, the sha256 of the weights it measured and the acting fields of the config it acted
 with (`goal_slack`, `goal_history`, ...); a new run replaces the rows it measured again (same
 kind, task, method, horizon) and keeps the others, so results measured by separate commands add
-up. Rows measured on other weights (the model was retrained since) or with other acting fields
-(its config.json was changed since) are dropped, so a card never shows numbers its checkpoint
+up. Rows measured on other weights (the model was retrained since), with other acting fields
+(its config.json was changed since) or on another software stack (rollouts differ) are dropped,
+so a card never shows numbers its checkpoint
 does not give. The card's
 "## Results" section is then rendered from that file, one table group per command; the rest of
 the card is kept. Files are rewritten atomically.
 """
+
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
+from maskdp_envs import stack
 from maskdp_zoo.evaluation.report import markdown
 from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS
 
 HEADING = "## Results"
-NOT_MEASURED = (HEADING + "\n\nNot measured yet: `maskdp-zoo benchmark --update-cards` writes them here, with its "
-                "command and seeds.\n")
+NOT_MEASURED = (
+    HEADING + "\n\nNot measured yet: `maskdp-zoo benchmark --update-cards` writes them here, with its "
+    "command and seeds.\n"
+)
 
 
 def row_key(r: dict) -> tuple:
@@ -34,10 +39,16 @@ def results_section(rows: list[dict]) -> str:
     """Markdown for rows that each carry their "command": one group of tables per command."""
     lines = [HEADING, ""]
     for command in dict.fromkeys(r["command"] for r in rows):
-        acting = next((r["acting"] for r in rows if r["command"] == command and r.get("acting")), None)
-        lines += [f"Printed by `{command}`" + (f", acting with {json.dumps(acting, sort_keys=True)}" if acting else "")
-                  + ":", "",
-                  markdown([r for r in rows if r["command"] == command]).replace("#### ", "### ").strip(), ""]
+        group = [r for r in rows if r["command"] == command]
+        acting = next((r["acting"] for r in group if r.get("acting")), None)
+        lines += [
+            f"Printed by `{command}`"
+            + (f", acting with {json.dumps(acting, sort_keys=True)}" if acting else "")
+            + f", on {stack.describe(group[0]['stack'])}:",
+            "",
+            markdown([r for r in rows if r["command"] == command]).replace("#### ", "### ").strip(),
+            "",
+        ]
     return "\n".join(lines)
 
 
@@ -49,7 +60,10 @@ def replace_section(card: str, section: str) -> str:
         return "\n".join(lines + ["", section])
     start = lines.index(HEADING)
     end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-    return "\n".join(lines[:start] + section.rstrip("\n").split("\n") + ([""] + lines[end:] if end < len(lines) else [])) + "\n"
+    return (
+        "\n".join(lines[:start] + section.rstrip("\n").split("\n") + ([""] + lines[end:] if end < len(lines) else []))
+        + "\n"
+    )
 
 
 def update_cards(results: list[dict], command: str, root: str | Path | None = None) -> list[Path]:
@@ -62,8 +76,11 @@ def update_cards(results: list[dict], command: str, root: str | Path | None = No
         if not folder.is_dir():
             raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
         weights, acting = weights_sha256(folder), acting_fields(folder)
-        new = [{**r, "command": command, "weights_sha256": weights, "acting": acting}
-               for r in results if r.get("model") == name]
+        new = [
+            {**r, "command": command, "weights_sha256": weights, "acting": acting, "stack": stack.current()}
+            for r in results
+            if r.get("model") == name
+        ]
         fresh = {row_key(r) for r in new}
         rows = [r for r in current_rows(folder) if row_key(r) not in fresh] + new
         atomic_write_text(folder / "results.json", json.dumps(rows, indent=2) + "\n")
@@ -83,17 +100,25 @@ def acting_fields(folder: Path) -> dict:
     except (OSError, ValueError):
         return {}
     defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
-    return {k: config.get(k, defaults.get(k)) for k in ACTING_FIELDS  # each row's method names its mode
-            if k != "mode" and (k in config or k in defaults)}
+    return {
+        k: config.get(k, defaults.get(k))
+        for k in ACTING_FIELDS  # each row's method names its mode
+        if k != "mode" and (k in config or k in defaults)
+    }
 
 
 def current_rows(folder: Path) -> list[dict]:
-    """The rows of `folder`'s results.json that were measured on its present weights and, where
-    a row records them, with its present acting fields."""
+    """The rows of `folder`'s results.json that were measured on its present weights, on this
+    software stack and, where a row records them, with its present acting fields."""
     store = folder / "results.json"
     rows = json.loads(store.read_text()) if store.exists() else []
     weights, acting = weights_sha256(folder), acting_fields(folder)
-    return [r for r in rows if r.get("weights_sha256") == weights and r.get("acting", acting) == acting]
+    now = stack.current()
+    return [
+        r
+        for r in rows
+        if r.get("weights_sha256") == weights and r.get("acting", acting) == acting and r.get("stack") == now
+    ]
 
 
 def render_card(folder: Path, rows: list[dict] | None = None) -> Path:

@@ -5,6 +5,7 @@ number of steps and the same batch size, so the comparison is fair. Training res
 `runs/zoo/<name>/`; the result is exported (fp16 weights, config.json, model card) to
 `checkpoints/<name>/`.
 """
+
 from __future__ import annotations
 
 import json
@@ -14,7 +15,8 @@ from pathlib import Path
 
 import torch
 
-from envs.tasks import TASKS, task_spec
+from maskdp_envs import stack
+from maskdp_envs.tasks import TASKS, task_spec
 from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
 from maskdp_zoo.fileio import atomic_write_text
@@ -41,16 +43,31 @@ def domain_dataset(domain: str, root=None, episodes: int | None = None, build: b
         d = dataset_dir(domain, task, "near-expert", root)
         if not (d / "metadata.json").exists():
             if not build:
-                raise FileNotFoundError(f"{d} is missing; build it with `maskdp-zoo collect --task {domain}-{task} "
-                                        "--dataset near-expert`")
+                raise FileNotFoundError(
+                    f"{d} is missing; build it with `maskdp-zoo collect --task {domain}-{task} --dataset near-expert`"
+                )
             build_dataset(domain, task, "near-expert", episodes=episodes, root=root)
         dirs.append(d)
     return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
 
 
-def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, lr: float, seed: int = 0,
-                    scale: str = "zoo", data_root=None, episodes: int | None = None, run_root="runs/zoo",
-                    export_root=None, progress: bool = True, device=None, snapshot_at=(), **config_fields) -> Path:
+def train_zoo_model(
+    model_type: str,
+    domain: str,
+    steps: int,
+    batch_size: int,
+    lr: float,
+    seed: int = 0,
+    scale: str = "zoo",
+    data_root=None,
+    episodes: int | None = None,
+    run_root="runs/zoo",
+    export_root=None,
+    progress: bool = True,
+    device=None,
+    snapshot_at=(),
+    **config_fields,
+) -> Path:
     if model_type not in MODEL_TYPES:
         raise ValueError(f"unknown model type {model_type!r}; expected one of {MODEL_TYPES}")
     spec = task_spec(domain, TASKS[domain][0])
@@ -66,23 +83,50 @@ def train_zoo_model(model_type: str, domain: str, steps: int, batch_size: int, l
     torch.manual_seed(seed)  # the initial weights too depend only on the seed (torch seeds itself randomly)
     policy = POLICY_CLASSES[model_type](cfg)
     t0 = time.time()
-    result = policy.fit(dataset, steps=steps, batch_size=batch_size, lr=lr, seed=seed,
-                        run_dir=run_dir, progress=progress, device=device,
-                        snapshot_at=snapshot_at)
+    result = policy.fit(
+        dataset,
+        steps=steps,
+        batch_size=batch_size,
+        lr=lr,
+        seed=seed,
+        run_dir=run_dir,
+        progress=progress,
+        device=device,
+        snapshot_at=snapshot_at,
+    )
     wall = time.time() - t0
     policy.to("cpu")  # exported weights live on the CPU, wherever they were trained
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
-    policy.model_card = model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall,
-                                   device, seeded_init)
+    policy.model_card = model_card(
+        name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device, seeded_init
+    )
     policy.save_pretrained(out)
     render_card(out)  # results measured on these very weights (an unchanged re-export) stay on the card
-    atomic_write_text(out / "training.json", json.dumps({
-        "steps": steps, "batch_size": batch_size, "lr": lr, "seed": seed, "scale": scale,
-        "wall_time_s_this_call": round(wall, 1),
-        "wall_time_s_total": round(final.get("wall_time_s", wall), 1), "final_log": final, "machine": platform.machine(),
-        "threads": torch.get_num_threads(), "device": str(device or "cpu"), "initial_weights_seeded": seeded_init, "episodes": len(dataset), "env_steps": dataset.num_steps,
-        "tasks": dataset.task_names}, indent=2) + "\n")
+    atomic_write_text(
+        out / "training.json",
+        json.dumps(
+            {
+                "steps": steps,
+                "batch_size": batch_size,
+                "lr": lr,
+                "seed": seed,
+                "scale": scale,
+                "wall_time_s_this_call": round(wall, 1),
+                "wall_time_s_total": round(final.get("wall_time_s", wall), 1),
+                "final_log": final,
+                "machine": platform.machine(),
+                "threads": torch.get_num_threads(),
+                "device": str(device or "cpu"),
+                "initial_weights_seeded": seeded_init,
+                "episodes": len(dataset),
+                "env_steps": dataset.num_steps,
+                "tasks": dataset.task_names,
+            },
+            indent=2,
+        )
+        + "\n",
+    )
     return out
 
 
@@ -117,23 +161,36 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
     return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
-def model_card(name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None,
-               seeded_init=True) -> str:
+def model_card(
+    name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None, seeded_init=True
+) -> str:
     cfg = policy.config
-    return "\n".join([
-        f"# {name}", "",
-        f"A maskdp-zoo `{cfg.model_type}` checkpoint for the dm-control **{cfg.domain}** domain (multi-task).", "",
-        "## Training", "",
-        f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
-        f"{dataset.num_steps:,} steps), rebuilt by `maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
-        f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, {policy.num_parameters():,} parameters",
-        f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; final loss {final.get('loss', float('nan')):.4f}",
-        f"- initial weights: drawn from seed {seed}, as are the batches" if seeded_init else
-        "- initial weights: not seeded (this run began before `train-zoo` seeded torch, commit 0341c83); the batches "
-        "follow the seed, so a retrain with the command below gives a comparable model, not these exact weights",
-        f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min in all, summed over resumed calls "
-        f"({wall / 60:.1f} min in the last one), on "
-        + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
-        f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
-        f"--batch-size {batch_size} --lr {lr} --seed {seed}`", "",
-        NOT_MEASURED])
+    return "\n".join(
+        [
+            f"# {name}",
+            "",
+            f"A maskdp-zoo `{cfg.model_type}` checkpoint for the dm-control **{cfg.domain}** domain (multi-task).",
+            "",
+            "## Training",
+            "",
+            f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
+            f"{dataset.num_steps:,} steps), rebuilt by "
+            f"`maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
+            f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, "
+            f"{policy.num_parameters():,} parameters",
+            f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; "
+            f"final loss {final.get('loss', float('nan')):.4f}",
+            f"- initial weights: drawn from seed {seed}, as are the batches"
+            if seeded_init
+            else "- initial weights: not seeded (this run began before `train-zoo` seeded torch); the batches "
+            "follow the seed, so a retrain with the command below gives a comparable model, not these exact weights",
+            f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min in all, summed over resumed calls "
+            f"({wall / 60:.1f} min in the last one), on "
+            + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
+            f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
+            f"--batch-size {batch_size} --lr {lr} --seed {seed}`",
+            f"- software stack: {stack.describe(stack.current())}",
+            "",
+            NOT_MEASURED,
+        ]
+    )

@@ -1,0 +1,337 @@
+"""Faults: each case ends in an exact resume or a clear error, and nothing good is lost.
+
+kill -9 during `fit` and during a checkpoint write; a truncated or altered newest checkpoint;
+every checkpoint damaged; stale temporary files; NaN, out-of-range or wrong-sized data; a
+non-finite loss mid-run; resuming on other data."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from maskdp_zoo.data import TrajectoryDataset, read_episodes
+from maskdp_zoo.models.configs import preset
+from maskdp_zoo.policies import MaskDP
+from maskdp_zoo.training import fit
+from maskdp_zoo.training.checkpoint import checkpoint_steps
+
+FAST = dict(batch_size=8, lr=1e-3, progress=False, log_every=2, checkpoint_every=2)
+
+
+pytestmark = pytest.mark.usefixtures("one_thread")
+
+
+def make_policy():
+    torch.manual_seed(0)
+    return MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker"))
+
+
+def same_weights(a, b) -> bool:
+    return all(torch.equal(a.state_dict()[k], v) for k, v in b.state_dict().items())
+
+
+@pytest.fixture(scope="module")
+def whole(dataset):
+    threads = torch.get_num_threads()  # module fixtures run before the one_thread fixture
+    torch.set_num_threads(1)
+    try:
+        policy = make_policy()
+        fit(policy, dataset, steps=8, **FAST)
+    finally:
+        torch.set_num_threads(threads)
+    return policy
+
+
+def test_truncated_newest_checkpoint_falls_back_to_the_one_before_and_resumes_exactly(dataset, whole, tmp_path):
+    fit(make_policy(), dataset, steps=8, run_dir=tmp_path, stop_after=6, **FAST)
+    assert checkpoint_steps(tmp_path) == [4, 6]
+    newest = tmp_path / "checkpoint-000000006.safetensors"
+    newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])
+    resumed = make_policy()
+    with pytest.warns(UserWarning, match=r"step 4; skipped: .*checkpoint-000000006"):
+        fit(resumed, dataset, steps=8, run_dir=tmp_path, **FAST)
+    assert same_weights(resumed, whole)
+
+
+def test_a_flipped_byte_in_a_checkpoint_is_caught_by_its_sha256(dataset, whole, tmp_path):
+    fit(make_policy(), dataset, steps=8, run_dir=tmp_path, stop_after=6, **FAST)
+    newest = tmp_path / "checkpoint-000000006.safetensors"
+    data = bytearray(newest.read_bytes())
+    data[-100] ^= 0xFF  # inside the tensor data: safetensors alone would load it
+    newest.write_bytes(bytes(data))
+    (tmp_path / "checkpoint.json").write_text("{truncated")
+    resumed = make_policy()
+    with pytest.warns(UserWarning, match="sha256"):
+        fit(resumed, dataset, steps=8, run_dir=tmp_path, **FAST)
+    assert same_weights(resumed, whole)
+
+
+def test_every_checkpoint_damaged_is_a_clear_error_not_a_silent_restart(dataset, tmp_path):
+    fit(make_policy(), dataset, steps=8, run_dir=tmp_path, stop_after=6, **FAST)
+    for p in tmp_path.glob("checkpoint-*.safetensors"):
+        p.write_bytes(b"")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with pytest.raises(ValueError, match=r"no readable checkpoint in .*Move the run aside"):
+        fit(make_policy(), dataset, steps=8, run_dir=tmp_path, **FAST)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing overwritten
+
+
+def test_stale_temporary_files_are_removed(dataset, tmp_path):
+    fit(make_policy(), dataset, steps=4, run_dir=tmp_path, stop_after=2, **FAST)
+    stale = tmp_path / ".checkpoint-000000004.safetensors.abc123.tmp"
+    stale.write_bytes(b"half a file")
+    fit(make_policy(), dataset, steps=4, run_dir=tmp_path, **FAST)
+    assert not stale.exists()
+
+
+def test_a_non_finite_loss_stops_before_any_write_and_keeps_the_good_checkpoint(dataset, tmp_path):
+    fit(make_policy(), dataset, steps=4, run_dir=tmp_path, **FAST)
+    good = {p.name: p.read_bytes() for p in [*tmp_path.glob("checkpoint*"), *tmp_path.glob("final/*")]}
+    policy = make_policy()
+    with torch.no_grad():
+        next(policy.parameters()).fill_(float("nan"))  # as if a bad batch had poisoned the weights
+    with pytest.raises(FloatingPointError, match=r"non-finite loss at step 1\b"):
+        fit(policy, dataset, steps=8, run_dir=tmp_path / "other", **FAST)
+    bad = TrajectoryDataset(
+        [
+            {"observation": s * 1e30, "action": a, "reward": r}
+            for s, a, r in zip(dataset.states, dataset.actions, dataset.rewards)
+        ]
+    )
+    with pytest.raises(FloatingPointError, match=r"step 5 \(loss nan\).*the last good checkpoint \(step 4\)"):
+        fit(make_policy(), bad, steps=8, run_dir=tmp_path, allow_data_change=True, **FAST)
+    assert {p.name: p.read_bytes() for p in [*tmp_path.glob("checkpoint*"), *tmp_path.glob("final/*")]} == good
+
+
+@pytest.mark.parametrize(
+    "fault, message",
+    [
+        ("nan", "non-finite observations"),
+        ("action", r"outside the action space \[-1.0, 1.0\]"),
+        ("dims", "observations of 25 and actions of 6 dims; this policy expects 24 and 6"),
+    ],
+)
+def test_bad_data_is_refused_before_the_first_step(data_dir, tmp_path, fault, message):
+    episodes = read_episodes(data_dir)
+    ep = episodes[1]
+    if fault == "nan":
+        ep["observation"][300, 4] = np.nan
+    elif fault == "action":
+        ep["action"][10] = 1e30
+    else:
+        for e in episodes:
+            e["observation"] = np.concatenate([e["observation"], e["observation"][:, :1]], axis=1)
+    with pytest.raises(ValueError, match=message):
+        fit(make_policy(), TrajectoryDataset(episodes), steps=2, run_dir=tmp_path, **FAST)
+    assert not list(tmp_path.glob("checkpoint*"))
+
+
+def test_resuming_on_other_data_is_refused_unless_asked(dataset, data_dir, tmp_path):
+    fit(make_policy(), dataset, steps=4, run_dir=tmp_path, stop_after=2, **FAST)
+    other = TrajectoryDataset(read_episodes(data_dir)[:1])
+    with pytest.raises(ValueError, match="trained on other data"):
+        fit(make_policy(), other, steps=4, run_dir=tmp_path, **FAST)
+    assert fit(make_policy(), other, steps=4, run_dir=tmp_path, allow_data_change=True, **FAST)["step"] == 4
+
+
+SCRIPT = textwrap.dedent("""
+    import os, signal, sys, torch
+    from maskdp_zoo.data import TrajectoryDataset
+    from maskdp_zoo.models.configs import preset
+    from maskdp_zoo.policies import MaskDP
+    from maskdp_zoo.training import fit
+    import maskdp_zoo.training.checkpoint as ckpt
+    torch.set_num_threads(1)
+    data, run_dir, mode = sys.argv[1:4]
+    if mode == "during-write":  # die half-way through writing the step-6 tensors file
+        real = ckpt.save_file
+        def dying(tensors, path, metadata=None):
+            if metadata and metadata.get("step") == "6":
+                with open(path, "wb") as f:
+                    f.write(b"\\0" * 1000)
+                    f.flush()
+                os.kill(os.getpid(), signal.SIGKILL)
+            real(tensors, path, metadata=metadata)
+        ckpt.save_file = dying
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker"))
+    fit(policy, TrajectoryDataset.from_directories(data), steps=8, run_dir=run_dir, batch_size=8, lr=1e-3,
+        progress=False, log_every=2, checkpoint_every=2)
+""")
+
+
+@pytest.mark.parametrize("mode", ["mid-run", "during-write"])
+def test_kill_9_then_resume_is_bit_identical(data_dir, dataset, whole, tmp_path, mode):
+    run_dir = tmp_path / "run"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SCRIPT, str(data_dir), str(run_dir), mode],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    if mode == "mid-run":
+        deadline = time.time() + 120
+        while time.time() < deadline and 4 not in (checkpoint_steps(run_dir) if run_dir.exists() else []):
+            time.sleep(0.005)
+        proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()[-2000:]
+    assert checkpoint_steps(run_dir)  # something to resume from
+    resumed = make_policy()
+    fit(resumed, dataset, steps=8, run_dir=run_dir, **FAST)
+    assert same_weights(resumed, whole)
+    assert not list(run_dir.glob(".*.tmp"))
+    assert json.loads((run_dir / "checkpoint.json").read_text())["step"] == 8
+
+
+# ----------------------------------------------------------------------------- verified loading
+
+
+@pytest.fixture
+def saved(tmp_path):
+    policy = make_policy()
+    policy.save_pretrained(tmp_path / "ckpt")
+    return tmp_path / "ckpt"
+
+
+def test_a_flipped_byte_in_a_weight_file_is_a_clear_error(saved):
+    weights = saved / "model.safetensors"
+    data = bytearray(weights.read_bytes())
+    data[-64] ^= 0x01
+    weights.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"model.safetensors does not match the sha256 recorded in sha256.json"):
+        MaskDP.from_pretrained(saved)
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda c: [c], "must be a JSON object"),
+        (lambda c: {**c, "obs_dim": "24"}, r"'obs_dim' of maskdp must be int; got '24'"),
+        (
+            lambda c: {k: v for k, v in c.items() if k != "goal_history"},
+            r"lacks field\(s\) \['goal_history'\].*upgrade_checkpoint",
+        ),
+        (lambda c: {**c, "surprise": 1}, r"unknown field\(s\) \['surprise'\]"),
+    ],
+)
+def test_a_bad_config_is_a_clear_error(saved, edit, message):
+    from maskdp_zoo.hub import write_manifest
+
+    config = json.loads((saved / "config.json").read_text())
+    (saved / "config.json").write_text(json.dumps(edit(config)))
+    write_manifest(saved)  # the config is what it is: the manifest matches, the config itself is bad
+    with pytest.raises(ValueError, match=message):
+        MaskDP.from_pretrained(saved)
+
+
+def test_only_acting_fields_can_be_overridden_at_load(saved):
+    assert MaskDP.from_pretrained(saved, mode="open-loop", goal_slack=1).config.goal_slack == 1
+    with pytest.raises(ValueError, match=r"\['context'\] are architecture or training fields"):
+        MaskDP.from_pretrained(saved, context=8)
+
+
+def test_an_old_checkpoint_is_upgraded_explicitly(saved):
+    from maskdp_zoo.hub import upgrade_checkpoint
+
+    config = json.loads((saved / "config.json").read_text())
+    del config["query_rows"]
+    (saved / "config.json").write_text(json.dumps(config))
+    (saved / "sha256.json").unlink()
+    with pytest.warns(UserWarning, match="no sha256.json"), pytest.raises(ValueError, match="lacks field"):
+        MaskDP.from_pretrained(saved)
+    assert upgrade_checkpoint(saved) == {"query_rows": 0.0}
+    assert MaskDP.from_pretrained(saved).config.query_rows == 0.0
+
+
+def test_a_corrupt_suite_names_the_file(tmp_path):
+    from maskdp_envs.suite import load_suite
+
+    bad = tmp_path / "walker-walk-goal-s0.npz"
+    bad.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(ValueError, match="walker-walk-goal-s0.npz is not a readable suite file"):
+        load_suite(bad)
+
+
+# ----------------------------------------------------------------------------- checked acting
+
+
+@pytest.fixture(scope="module")
+def goal_obs():
+    import gymnasium as gym
+
+    env = gym.make("maskdp/walker-walk-goal-v0")
+    obs, _ = env.reset(seed=0)
+    menv = gym.make("maskdp/walker-walk-multigoal-v0")
+    mobs, _ = menv.reset(seed=0)
+    return obs, mobs
+
+
+def batch(obs, n):
+    return {k: np.stack([v] * n) for k, v in obs.items()}
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda o: {**o, "desired_goal": o["desired_goal"][:5]}, r"'desired_goal'\] has shape"),
+        (lambda o: {k: v for k, v in o.items() if k != "time_left"}, "needs 'time_left'"),
+        (lambda o: {**o, "time_left": np.array([-1.0], np.float32)}, r"time_left'\] must be >= 0"),
+        (lambda o: {**o, "desired_goal": np.full(24, np.nan, np.float32)}, "contains NaN"),
+        (lambda o: {**o, "observation": np.full(24, 1e20, np.float32)}, "standard deviations from the training data"),
+        (lambda o: {**o, "desired_goal": "far away"}, "not a numeric array"),
+    ],
+)
+def test_bad_goal_observations_are_clear_errors(goal_obs, edit, message):
+    policy = MaskDP.from_pretrained("maskdp-walker")
+    with pytest.raises(ValueError, match=message):
+        policy.act(edit(dict(goal_obs[0])))
+    policy.act(goal_obs[0])  # nothing was remembered from the bad call
+    assert np.isfinite(policy.act(goal_obs[0])).all()
+
+
+def test_batch_sizes_must_agree_and_episode_start_must_fit_the_batch(goal_obs):
+    policy = MaskDP.from_pretrained("maskdp-walker")
+    b = batch(goal_obs[0], 2)
+    with pytest.raises(ValueError, match="batch size 2"):
+        policy.act({**b, "desired_goal": np.stack([goal_obs[0]["desired_goal"]] * 3)})
+    mb = batch(goal_obs[1], 2)
+    with pytest.raises(ValueError, match=r"'time_left'\] has shape"):
+        policy.act({**mb, "time_left": mb["time_left"][:, :3]})
+    for bad in ([True, False, True], True, [[True, False]], ["yes", "no"]):
+        with pytest.raises(ValueError, match="episode_start must hold one bool per env"):
+            policy.predict(b, None, episode_start=bad)
+    assert policy.predict(b, None, episode_start=[True, False])[0].shape == (2, 6)
+
+
+def test_a_new_episode_with_the_same_budget_is_not_the_old_one(goal_obs):
+    import gymnasium as gym
+
+    policy = MaskDP.from_pretrained("maskdp-walker", mode="open-loop")
+    env = gym.make("maskdp/walker-walk-goal-v0")
+    obs, _ = env.reset(options={"index": 0})
+    fresh = policy.act(obs)
+    env.step(fresh)
+    policy.act(env.step(fresh)[0])  # two steps into entry 0's plan
+    obs, _ = env.reset(options={"index": 0})  # the same entry again, same budget, no reset() call
+    np.testing.assert_array_equal(policy.act(obs), fresh)  # planned afresh, not the old plan's third action
+
+
+def test_experts_refuse_nan_and_stay_bounded_on_huge_inputs():
+    import maskdp_zoo
+
+    expert = maskdp_zoo.from_pretrained("td3-walker-walk")
+    with pytest.raises(ValueError, match="NaN or inf"):
+        expert.act(np.full(24, np.nan, np.float32))
+    action = expert.act(np.full(24, 1e20, np.float32))
+    assert np.isfinite(action).all() and np.abs(action).max() <= 1
