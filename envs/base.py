@@ -130,6 +130,11 @@ class DMControlEnv(gym.Env):
 
     def step(self, action):
         action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
+        if self._dm._reset_next_step:  # dm-control's own 1000-step limit (or no reset yet)
+            raise RuntimeError(
+                f"step() called after the {self.spec_info.name} episode ended (dm-control's "
+                "1000-step limit) or before reset(); call reset()"
+            )
         obs, reward, terminated, truncated, info = self._shimmy.step(np.clip(action, -1.0, 1.0))
         return (
             self._flatten(obs),

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -113,6 +114,11 @@ class Suite:
                         f"suite array {key!r} has shape {arr.shape}; dimension {axis} should be "
                         f"{dims[sym]} ({sym}) for {spec.name}: is this a suite for another task?"
                     )
+            if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+                raise ValueError(
+                    f"suite array {key!r} holds NaN or inf (entry {int(np.argwhere(~np.isfinite(arr))[0, 0])})"
+                    "; a suite must be finite"
+                )
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temporary file in the same folder, then rename)."""
@@ -146,15 +152,24 @@ def load_suite(path: str | os.PathLike) -> Suite:
             data = {k: z[k] for k in z.files}
     except FileNotFoundError:
         raise
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError) as err:
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, zlib.error) as err:
         raise ValueError(f"{path} is not a readable suite file (truncated or corrupt .npz): {err}") from err
     if "meta" not in data:
         raise ValueError(f"{path} has no 'meta' entry: not a maskdp suite file")
-    meta = json.loads(str(data.pop("meta")))
+    try:
+        meta = json.loads(str(data.pop("meta")))
+        kind, domain, task = meta.pop("kind"), meta.pop("domain"), meta.pop("task")
+    except (ValueError, KeyError, TypeError, AttributeError) as err:
+        raise ValueError(
+            f"{path}: its 'meta' entry is not a suite's JSON metadata ({type(err).__name__}: {err})"
+        ) from None
     if meta.get("format_version") != FORMAT_VERSION:
         raise ValueError(f"{path} has suite format {meta.get('format_version')}; expected {FORMAT_VERSION}")
-    suite = Suite(meta.pop("kind"), meta.pop("domain"), meta.pop("task"), data, meta)
-    suite.validate()
+    suite = Suite(kind, domain, task, data, meta)
+    try:
+        suite.validate()
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
     stack.check(meta.get("stack"), f"suite {path.name}")
     return suite
 

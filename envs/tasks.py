@@ -87,6 +87,9 @@ def _cheetah_env(task: str, random, environment_kwargs):
     )
 
 
+EPISODE_STEPS = 1000  # dm-control's time limit for every task here, in env steps (action repeat 1)
+
+
 def load_dm_env(domain: str, task: str, seed: int | None = None, environment_kwargs: dict | None = None):
     """Build the dm-control environment for one of our tasks (action repeat 1, 1000 steps)."""
     check_task(domain, task)

@@ -20,11 +20,16 @@ COMMANDS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is the one line `maskdp-zoo <cmd>: error: ...` (see --help)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (--help shows the usage)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models."
-    )
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    parser = _Parser(prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name)
         doc = (module.__doc__ or "").strip()
@@ -35,15 +40,39 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
+        p.set_defaults(_run=module.run, _name=name)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand. A user error (a bad argument value, a missing or corrupt file, an
+    unknown model...) is one line on stderr, `maskdp-zoo <cmd>: error: ...`, and exit code 2;
+    `--debug` shows the traceback instead."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    args._argv = argv  # the command line as given, for records such as model cards
-    return int(args._run(args) or 0)
+    args._argv = [a for a in argv if a != "--debug"]  # the command line as given, for records such as model cards
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        raise
+    except SystemExit as err:
+        if err.code is None or isinstance(err.code, int):
+            raise
+        if args.debug:
+            raise
+        return _error(args._name, str(err.code))
+    except Exception as err:  # noqa: BLE001 - the CLI's boundary: every failure becomes one line
+        if args.debug:
+            raise
+        text = str(err) if isinstance(err, (ValueError, FileNotFoundError)) else f"{type(err).__name__}: {err}"
+        return _error(args._name, text)
+
+
+def _error(command: str, message: str) -> int:
+    first = " ".join(message.strip().split("\n")[0].split()) or "failed"
+    print(f"maskdp-zoo {command}: error: {first} (--debug shows the traceback)", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

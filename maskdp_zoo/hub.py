@@ -119,7 +119,9 @@ def manifest_files(directory: str | os.PathLike) -> list[str]:
 
     def own(path: Path) -> bool:  # not inside a nested checkpoint (a folder with its own config.json)
         return not any(
-            (directory / parent / CONFIG_NAME).exists() for parent in path.relative_to(directory).parents if parent != Path(".")
+            (directory / parent / CONFIG_NAME).exists()
+            for parent in path.relative_to(directory).parents
+            if parent != Path(".")
         )
 
     return files + sorted(str(p.relative_to(directory)) for p in directory.rglob("*.safetensors") if own(p))

@@ -27,7 +27,7 @@ def test_unknown_task_is_refused(capsys):
 
 def test_unknown_model_lists_what_is_available():
     with pytest.raises(ValueError, match="unknown model 'maskdp-nowhere'.*Available bundled models"):
-        main(["eval", "--model", "maskdp-nowhere", "--task", "walker-walk", "--seeds", "0"])
+        main(["eval", "--model", "maskdp-nowhere", "--task", "walker-walk", "--seeds", "0", "--debug"])
 
 
 def test_eval_set_overrides_acting_fields(tmp_path, capsys):
@@ -53,10 +53,21 @@ def test_eval_set_overrides_acting_fields(tmp_path, capsys):
     )
     assert 'maskdp-walker {"goal_slack": 0, "mode": "open-loop"}' in capsys.readouterr().out
     with pytest.raises(SystemExit, match="--set needs a JSON object"):
-        main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]"])
+        main(["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--set", "[1]", "--debug"])
     with pytest.raises(ValueError, match="goal_slak"):
         main(
-            ["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slak": 0}']
+            [
+                "eval",
+                "--model",
+                "maskdp-walker",
+                "--task",
+                "walker-stand",
+                "--seeds",
+                "0",
+                "--set",
+                '{"goal_slak": 0}',
+                "--debug",
+            ]
         )
 
 
@@ -73,7 +84,7 @@ def test_eval_start_scores_a_later_slice_of_the_suite(tmp_path):
     whole, tail = scores("--limit", "3"), scores("--start", "1", "--limit", "2")
     assert tail["start"] == 1 and tail["per_seed"]["0"]["episodes"] == 2 and whole["per_seed"]["0"]["episodes"] == 3
     with pytest.raises(ValueError, match="start must index an entry"):
-        main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--start", "100000"])
+        main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--start", "100000", "--debug"])
 
 
 def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys):
@@ -81,7 +92,20 @@ def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys
         main(["train-zoo", "--domain", "walker", "--snapshot-at", "5k,10k"])
     assert "expected comma-separated step counts such as 5000,10000; got '5k,10k'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="random policy has no config fields"):
-        main(["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--set", '{"goal_slack": 0}'])
+        main(
+            [
+                "eval",
+                "--model",
+                "random",
+                "--task",
+                "walker-stand",
+                "--seeds",
+                "0",
+                "--set",
+                '{"goal_slack": 0}',
+                "--debug",
+            ]
+        )
     assert (
         main(
             [
@@ -104,3 +128,32 @@ def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys
         )
         == 0
     )
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["eval", "--model", "no-such-model", "--task", "walker-walk"],
+        ["eval", "--model", "maskdp-walker", "--task", "walker-walk", "--kind", "prompt", "--horizon", "0"],
+        ["demo", "--trials", "-1"],
+        ["train-zoo", "--domain", "walker", "--model", "maskdp", "--steps", "-5"],
+        ["collect", "--task", "walker-walk", "--policy", "/no/such/expert", "--episodes", "1", "--out", "x"],
+        ["suites", "--task", "walker-walk", "--episodes", "/no/such/dir"],
+        ["video", "--model", "maskdp-walker", "--task", "walker-walk", "--kind", "goal", "--out", "v.xyz"],
+        ["benchmark", "--domain", "walker", "--limit", "-3"],
+        ["eval", "--model", "maskdp-walker", "--task", "walker-walk", "--set", "[1]"],
+    ],
+)
+def test_user_errors_are_one_line_and_exit_2(argv, capsys, tmp_path, monkeypatch):
+    from maskdp_zoo.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(argv)
+    except SystemExit as err:  # argparse's own errors
+        code = err.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = [line for line in err.strip().splitlines() if "warn" not in line.lower()]
+    assert len(lines) == 1 and lines[0].startswith(f"maskdp-zoo {argv[0]}: error: "), err
+    assert not list(tmp_path.iterdir())  # refused before any work

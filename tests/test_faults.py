@@ -335,3 +335,53 @@ def test_experts_refuse_nan_and_stay_bounded_on_huge_inputs():
         expert.act(np.full(24, np.nan, np.float32))
     action = expert.act(np.full(24, 1e20, np.float32))
     assert np.isfinite(action).all() and np.abs(action).max() <= 1
+
+
+# ----------------------------------------------------------------------------- envs and files
+
+
+def test_a_task_env_stepped_past_its_limit_is_a_clear_error_and_long_horizons_are_refused():
+    import gymnasium as gym
+
+    env = gym.make("maskdp/walker-walk-v0").unwrapped
+    env.reset(seed=0)
+    for _ in range(1000):
+        *_, truncated, _ = env.step(np.zeros(6, np.float32))
+    assert truncated
+    with pytest.raises(RuntimeError, match="1000-step limit"):
+        env.step(np.zeros(6, np.float32))
+    with pytest.raises(ValueError, match="horizon 1200 runs past the task's 1000-step limit"):
+        gym.make("maskdp/walker-walk-prompt-v0", horizon=1200)
+
+
+def test_a_suite_with_a_nan_goal_is_refused_naming_the_file(tmp_path):
+    from maskdp_envs.suite import BUNDLED_DIR, load_suite
+
+    suite = load_suite(BUNDLED_DIR / "walker-walk-goal-s0.npz")
+    suite.arrays["goal_obs"] = suite.arrays["goal_obs"].copy()
+    suite.arrays["goal_obs"][3, 2] = np.nan
+    with pytest.raises(ValueError, match=r"'goal_obs' holds NaN or inf \(entry 3\)"):
+        suite.save(tmp_path / "bad.npz")
+    from maskdp_envs.npz import write_npz
+
+    path = write_npz(
+        tmp_path / "bad.npz",
+        {
+            "meta": np.array(
+                json.dumps({**suite.meta, "kind": "goal", "domain": "walker", "task": "walk", "format_version": 1})
+            ),
+            **suite.arrays,
+        },
+    )
+    with pytest.raises(ValueError, match=r"bad.npz: suite array 'goal_obs' holds NaN"):
+        load_suite(path)
+
+
+def test_files_are_written_with_the_users_umask(tmp_path):
+    old = os.umask(0o022)
+    try:
+        make_policy().save_pretrained(tmp_path / "ckpt")
+    finally:
+        os.umask(old)
+    for p in (tmp_path / "ckpt").iterdir():
+        assert p.stat().st_mode & 0o777 == 0o644, p

@@ -361,9 +361,14 @@ def test_train_zoo_set_trains_a_variant_apart_from_the_zoo(zoo, tmp_path):
     ]
     for extra in ([], ["--export-root", str(tmp_path / "x")], ["--run-root", str(tmp_path / "r")]):
         with pytest.raises(SystemExit, match="own --run-root"):  # it would resume or replace the zoo's model
-            cli(argv + extra)
+            cli(argv + extra + ["--debug"])
     with pytest.raises(SystemExit, match="name one with --model"):
-        cli(argv[:4] + ["maskdp", "gpt"] + argv[5:] + ["--run-root", str(tmp_path / "r"), "--export-root", "x"])
+        cli(
+            argv[:4]
+            + ["maskdp", "gpt"]
+            + argv[5:]
+            + ["--run-root", str(tmp_path / "r"), "--export-root", "x", "--debug"]
+        )
     assert cli(argv + ["--run-root", str(tmp_path / "r"), "--export-root", str(tmp_path / "x")]) == 0
     config = json.loads((tmp_path / "x" / "maskdp-cheetah" / "config.json").read_text())
     assert config["loss"] == "masked"

@@ -12,6 +12,8 @@ expert's return. Every method gets the same budget. Examples:
 
 from __future__ import annotations
 
+from maskdp_zoo.commands.common import nonnegative_int, positive_int
+
 
 def add_arguments(p):
     from maskdp_envs.tasks import TASKS
@@ -20,15 +22,17 @@ def add_arguments(p):
     p.add_argument(
         "--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"]
     )
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
-    p.add_argument("--horizon", type=int, nargs="+", default=[20, 40, 60], help="prompt horizons (default: 20 40 60)")
+    p.add_argument("--seeds", type=nonnegative_int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--limit", type=positive_int, default=None, help="only the first N entries of each suite")
+    p.add_argument(
+        "--horizon", type=positive_int, nargs="+", default=[20, 40, 60], help="prompt horizons (default: 20 40 60)"
+    )
     p.add_argument(
         "--small",
         action="store_true",
         help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)",
     )
-    p.add_argument("--num-envs", type=int, default=16)
+    p.add_argument("--num-envs", type=positive_int, default=16)
     p.add_argument("--out", default="results")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument(

@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import time
 
-from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
+from maskdp_zoo.commands.common import TASKS_HELP, nonnegative_float, nonnegative_int, parse_tasks, positive_int
 
 
 def add_arguments(p):
@@ -34,15 +34,22 @@ def add_arguments(p):
     p.add_argument("--policy", default="random", help="without --dataset: 'random' or an exported expert directory")
     p.add_argument(
         "--episodes",
-        type=int,
+        type=positive_int,
         default=None,
         help="1000-step episodes (default: near-expert 200, heldout 20, mixed 200; else 10)",
     )
     p.add_argument(
-        "--noise", type=float, default=0.0, help="without --dataset: std of Gaussian action noise (default 0)"
+        "--noise",
+        type=nonnegative_float,
+        default=0.0,
+        help="without --dataset: std of Gaussian action noise (default 0)",
     )
-    p.add_argument("--seed", type=int, default=0, help="without --dataset: episode e is reset with seed+e (default 0)")
-    p.add_argument("--start-index", type=int, default=0, help="without --dataset: index of the first episode file")
+    p.add_argument(
+        "--seed", type=nonnegative_int, default=0, help="without --dataset: episode e is reset with seed+e (default 0)"
+    )
+    p.add_argument(
+        "--start-index", type=nonnegative_int, default=0, help="without --dataset: index of the first episode file"
+    )
     p.add_argument("--out", default=None, help="without --dataset: output directory")
 
 

@@ -8,6 +8,50 @@ import json
 from maskdp_envs.tasks import TASKS, check_task
 
 
+def positive_int(value: str) -> int:
+    """An argparse type: an integer >= 1 (counts, steps, horizons, sizes)."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {n}")
+    return n
+
+
+def nonnegative_int(value: str) -> int:
+    """An argparse type: an integer >= 0 (seeds, indices)."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {n}")
+    return n
+
+
+def positive_float(value: str) -> float:
+    """An argparse type: a finite number > 0 (learning rates)."""
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number; got {value!r}") from None
+    if not (x > 0 and x < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number; got {x}")
+    return x
+
+
+def nonnegative_float(value: str) -> float:
+    """An argparse type: a finite number >= 0 (noise scales)."""
+    try:
+        x = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0; got {value!r}") from None
+    if not (0 <= x < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0; got {x}")
+    return x
+
+
 def parse_task(value: str) -> tuple[str, str]:
     """'walker-walk' -> ('walker', 'walk'); tasks may contain underscores (cheetah-run_backward)."""
     domain, sep, task = value.partition("-")

@@ -11,14 +11,18 @@ import tempfile
 
 import numpy as np
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASK_HELP, nonnegative_int, parse_task, positive_int
 
 
 def add_arguments(p):
     p.add_argument("--task", type=parse_task, default=("walker", "walk"), help=TASK_HELP + " (default: walker-walk)")
-    p.add_argument("--episodes", type=int, default=2, help="episodes to collect for the suites (default: 2)")
-    p.add_argument("--trials", type=int, default=10, help="suite entries to roll out per env kind (default: 10)")
-    p.add_argument("--seed", type=int, default=0, help="seed for collection, suites and actions (default: 0)")
+    p.add_argument("--episodes", type=positive_int, default=2, help="episodes to collect for the suites (default: 2)")
+    p.add_argument(
+        "--trials", type=positive_int, default=10, help="suite entries to roll out per env kind (default: 10)"
+    )
+    p.add_argument(
+        "--seed", type=nonnegative_int, default=0, help="seed for collection, suites and actions (default: 0)"
+    )
 
 
 def run(args) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_overrides, parse_task
+from maskdp_zoo.commands.common import TASK_HELP, nonnegative_int, parse_overrides, parse_task, positive_int
 
 
 def add_arguments(p):
@@ -25,17 +25,17 @@ def add_arguments(p):
         metavar="JSON",
         help="config fields to override at load time, e.g. '{\"goal_slack\": 0}' (acting fields)",
     )
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
-    p.add_argument("--limit", type=int, default=None, help="only the first N entries of each suite")
+    p.add_argument("--seeds", type=nonnegative_int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
+    p.add_argument("--limit", type=positive_int, default=None, help="only the first N entries of each suite")
     p.add_argument(
         "--start",
-        type=int,
+        type=nonnegative_int,
         default=0,
         help="skip the suite's first entries: evaluate entries START .. START + LIMIT - 1 (default: 0)",
     )
-    p.add_argument("--horizon", type=int, nargs="+", default=[60], help="prompt horizons (default: 60)")
-    p.add_argument("--num-envs", type=int, default=16, help="sub-envs of the vector env (default: 16)")
-    p.add_argument("--threads", type=int, default=None, help="torch threads")
+    p.add_argument("--horizon", type=positive_int, nargs="+", default=[60], help="prompt horizons (default: 60)")
+    p.add_argument("--num-envs", type=positive_int, default=16, help="sub-envs of the vector env (default: 16)")
+    p.add_argument("--threads", type=positive_int, default=None, help="torch threads")
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
 
 

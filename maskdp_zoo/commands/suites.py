@@ -11,14 +11,14 @@ suites that the goal, multigoal and prompt envs load by name:
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import TASKS_HELP, parse_tasks
+from maskdp_zoo.commands.common import TASKS_HELP, nonnegative_int, parse_tasks
 
 
 def add_arguments(p):
     p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
     p.add_argument("--episodes", default=None, help="directory of held-out episodes (default: the heldout dataset)")
     p.add_argument("--root", default=None, help="dataset root for the default heldout dataset")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
+    p.add_argument("--seeds", type=nonnegative_int, nargs="+", default=[0, 1, 2], help="suite seeds (default: 0 1 2)")
     p.add_argument(
         "--kinds",
         nargs="+",

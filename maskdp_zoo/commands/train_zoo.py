@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from maskdp_zoo.commands.common import nonnegative_int, positive_float, positive_int
+
 
 def step_list(text: str) -> list[int]:
     """'5000,10000' -> [5000, 10000], for --snapshot-at."""
@@ -38,15 +40,17 @@ def add_arguments(p):
     p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
     p.add_argument(
         "--steps",
-        type=int,
+        type=positive_int,
         default=None,
         help="training steps (default: the zoo's budget for the domain, 80000 for walker and "
         "40000 for cheetah and quadruped)",
     )
-    p.add_argument("--batch-size", type=int, default=64)
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=None, help="near-expert episodes per task if they must be built")
+    p.add_argument("--batch-size", type=positive_int, default=64)
+    p.add_argument("--lr", type=positive_float, default=1e-3)
+    p.add_argument("--seed", type=nonnegative_int, default=0)
+    p.add_argument(
+        "--episodes", type=positive_int, default=None, help="near-expert episodes per task if they must be built"
+    )
     p.add_argument("--data-root", default=None)
     p.add_argument("--run-root", default="runs/zoo")
     p.add_argument(
@@ -54,7 +58,7 @@ def add_arguments(p):
         default=None,
         help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)",
     )
-    p.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    p.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's)")
     p.add_argument(
         "--snapshot-at",
         type=step_list,

@@ -7,19 +7,19 @@ beside the scene, or prompting. Examples:
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASK_HELP, nonnegative_int, parse_task, positive_int
 
 
 def add_arguments(p):
     p.add_argument("--model", required=True, help="zoo name, checkpoint dir, or 'random'")
     p.add_argument("--task", type=parse_task, required=True, help=TASK_HELP)
     p.add_argument("--kind", default="goal", choices=["goal", "multigoal", "prompt"])
-    p.add_argument("--index", type=int, default=0, help="suite entry (default 0)")
+    p.add_argument("--index", type=nonnegative_int, default=0, help="suite entry (default 0)")
     p.add_argument("--suite", default=None, help="suite name or path (default: the bundled seed-0 suite)")
     p.add_argument("--mode", choices=["closed-loop", "open-loop"], default=None)
-    p.add_argument("--horizon", type=int, default=60, help="prompt horizon (default 60)")
-    p.add_argument("--width", type=int, default=160)
-    p.add_argument("--height", type=int, default=120)
+    p.add_argument("--horizon", type=positive_int, default=60, help="prompt horizon (default 60)")
+    p.add_argument("--width", type=positive_int, default=160)
+    p.add_argument("--height", type=positive_int, default=120)
     p.add_argument("--out", required=True, help="output .gif or .mp4 (mp4 needs the 'video' extra)")
 
 

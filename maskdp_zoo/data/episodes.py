@@ -12,6 +12,7 @@ import json
 import os
 import re
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +69,7 @@ def read_episode(path: str | os.PathLike, dims: tuple[int, int, int] | None = No
     try:
         with np.load(path, allow_pickle=False) as z:
             ep = {k: z[k] for k in z.files}
-    except (zipfile.BadZipFile, EOFError, OSError, ValueError) as err:
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error) as err:
         if isinstance(err, FileNotFoundError):
             raise
         raise EpisodeFormatError(f"{path}: not a readable .npz episode (truncated or corrupt): {err}") from err
