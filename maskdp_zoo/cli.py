@@ -40,6 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
         module.add_arguments(p)
+        p.add_argument(
+            "--threads",
+            type=_positive_int,
+            default=1,
+            help="torch CPU threads (default: 1; these models are too small to gain from more, and on a busy "
+            "machine more threads run slower)",
+        )
         p.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
         p.set_defaults(_run=module.run, _name=name)
     return parser
@@ -53,6 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args._argv = [a for a in argv if a != "--debug"]  # the command line as given, for records such as model cards
     try:
+        _set_threads(args.threads)
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
         raise
@@ -67,6 +75,22 @@ def main(argv: list[str] | None = None) -> int:
             raise
         text = str(err) if isinstance(err, (ValueError, FileNotFoundError)) else f"{type(err).__name__}: {err}"
         return _error(args._name, text)
+
+
+def _positive_int(value: str) -> int:
+    from maskdp_zoo.commands.common import positive_int
+
+    return positive_int(value)
+
+
+def _set_threads(threads: int) -> None:
+    """One torch thread per process unless asked (set before any work, and for OpenMP children)."""
+    import os
+
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    import torch
+
+    torch.set_num_threads(threads)
 
 
 def _error(command: str, message: str) -> int:

@@ -29,6 +29,6 @@ env = gym.make("maskdp/walker-walk-goal-v0")
 obs, info = env.reset(seed=0)
 policy.reset()
 obs, reward, terminated, truncated, info = env.step(policy.act(obs))
-print("wheel smoke: from_pretrained, gym.make and one step work outside the repo; distance", reward)
+print("wheel smoke: from_pretrained, gym.make and one step work outside the repo; first reward", reward)
 PY
 "$work/venv/bin/maskdp-zoo" list

@@ -35,7 +35,6 @@ def add_arguments(p):
     )
     p.add_argument("--horizon", type=positive_int, nargs="+", default=[60], help="prompt horizons (default: 60)")
     p.add_argument("--num-envs", type=positive_int, default=16, help="sub-envs of the vector env (default: 16)")
-    p.add_argument("--threads", type=positive_int, default=None, help="torch threads")
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
 
 

@@ -88,7 +88,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0,
         help="training seed; with --evaluate-only, episode j is reset with seed+j (default: 0)",
     )
-    g.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: 1)")
     g.add_argument(
         "--eval-every", type=_steps, default=10_000, help="steps between evaluations/exports (default: 10000)"
     )

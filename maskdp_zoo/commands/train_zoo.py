@@ -58,7 +58,6 @@ def add_arguments(p):
         default=None,
         help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)",
     )
-    p.add_argument("--threads", type=positive_int, default=None, help="torch threads (default: torch's)")
     p.add_argument(
         "--snapshot-at",
         type=step_list,
