@@ -28,8 +28,8 @@ from maskdp_zoo.zoo.cards import NOT_MEASURED, render_card
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
 
 # The zoo's training budget per domain, the same for every model of a domain (batch 64, lr
-# 1e-3). Walker was continued to 80k steps to work on its single-goal near misses
-# (results/walker-80k/PLAN.md); cheetah and quadruped stay at 40k until they get the same.
+# 1e-3). Walker was continued to 80k steps to work on its single-goal near misses (learning
+# curves in docs/experiments.md); cheetah and quadruped are at 40k.
 ZOO_STEPS = {"walker": 80_000, "cheetah": 40_000, "quadruped": 40_000}
 
 
