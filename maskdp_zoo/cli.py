@@ -7,6 +7,8 @@ import argparse
 import importlib
 import sys
 
+from maskdp_zoo.commands.common import positive_int
+
 COMMANDS = {
     "demo": "maskdp_zoo.commands.demo",
     "list": "maskdp_zoo.commands.list",
@@ -42,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
         module.add_arguments(p)
         p.add_argument(
             "--threads",
-            type=_positive_int,
+            type=positive_int,
             default=1,
             help="torch CPU threads (default: 1; these models are too small to gain from more, and on a busy "
             "machine more threads run slower)",
@@ -75,12 +77,6 @@ def main(argv: list[str] | None = None) -> int:
             raise
         text = str(err) if isinstance(err, (ValueError, FileNotFoundError)) else f"{type(err).__name__}: {err}"
         return _error(args._name, text)
-
-
-def _positive_int(value: str) -> int:
-    from maskdp_zoo.commands.common import positive_int
-
-    return positive_int(value)
 
 
 def _set_threads(threads: int) -> None:

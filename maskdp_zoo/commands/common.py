@@ -8,48 +8,26 @@ import json
 from maskdp_envs.tasks import TASKS, check_task
 
 
-def positive_int(value: str) -> int:
-    """An argparse type: an integer >= 1 (counts, steps, horizons, sizes)."""
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {value!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {n}")
-    return n
+def _number(cast, minimum, inclusive: bool, what: str):
+    """An argparse type: a finite `cast` number above `minimum` (or equal, if `inclusive`)."""
+
+    def parse(value: str):
+        try:
+            x = cast(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}; got {value!r}") from None
+        if not (x >= minimum if inclusive else x > minimum) or x == float("inf"):
+            raise argparse.ArgumentTypeError(f"expected {what}; got {x}")
+        return x
+
+    parse.__name__ = what.replace(" ", "_")
+    return parse
 
 
-def nonnegative_int(value: str) -> int:
-    """An argparse type: an integer >= 0 (seeds, indices)."""
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0; got {n}")
-    return n
-
-
-def positive_float(value: str) -> float:
-    """An argparse type: a finite number > 0 (learning rates)."""
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number; got {value!r}") from None
-    if not (x > 0 and x < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number; got {x}")
-    return x
-
-
-def nonnegative_float(value: str) -> float:
-    """An argparse type: a finite number >= 0 (noise scales)."""
-    try:
-        x = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0; got {value!r}") from None
-    if not (0 <= x < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0; got {x}")
-    return x
+positive_int = _number(int, 1, True, "a positive integer")  # counts, steps, horizons, sizes
+nonnegative_int = _number(int, 0, True, "an integer >= 0")  # seeds, indices
+positive_float = _number(float, 0.0, False, "a positive number")  # learning rates
+nonnegative_float = _number(float, 0.0, True, "a number >= 0")  # noise scales
 
 
 def parse_task(value: str) -> tuple[str, str]:
