@@ -12,6 +12,7 @@ Every dataset's `metadata.json`, every suite's `meta` and every model card recor
 
 from __future__ import annotations
 
+import functools
 import warnings
 from importlib import metadata
 
@@ -40,8 +41,13 @@ def _version(package: str) -> str:
 
 
 def current() -> dict[str, str]:
-    """The installed versions of `PACKAGES`."""
-    return {p: _version(p) for p in PACKAGES}
+    """The installed versions of `PACKAGES` (looked up once per process: every suite load asks)."""
+    return dict(_installed())
+
+
+@functools.lru_cache(maxsize=1)
+def _installed() -> tuple[tuple[str, str], ...]:
+    return tuple((p, _version(p)) for p in PACKAGES)
 
 
 def describe(stack: dict) -> str:

@@ -101,8 +101,9 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             for i in np.atleast_1d(env_ids):
                 self._memory.pop(int(i), None)
 
-    def _check_obs(self, observation) -> tuple[dict[str, np.ndarray], bool]:
-        """Validate an env observation; return it as a batch dict and whether it was batched.
+    def _check_obs(self, observation) -> tuple[dict[str, np.ndarray], bool, str]:
+        """Validate an env observation; return it as a batch dict, whether it was batched, and the
+        env kind it comes from.
 
         Every key the policy reads is checked (see `OBS_SCHEMA`): present, numeric, the right
         shape for this checkpoint, one batch size across keys, finite, `time_left >= 0`, prompt
@@ -169,7 +170,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                     f"training data (largest |value| {np.abs(obs[k]).max():.3g}); this model is not "
                     "defined there"
                 )
-        return obs, batched
+        return obs, batched, kind
 
     def kind_of(self, obs: dict[str, np.ndarray]) -> str:
         """The env kind an observation comes from, by the keys the maskdp envs emit."""
@@ -220,11 +221,11 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
     @torch.no_grad()
     def act(self, observation) -> np.ndarray:
         """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]."""
-        obs, batched = self._check_obs(observation)
+        obs, batched, kind = self._check_obs(observation)
         was_training = self.training
         self.eval()
         try:
-            actions = np.asarray(self._act_batch(obs, self.kind_of(obs)), dtype=np.float32)
+            actions = np.asarray(self._act_batch(obs, kind), dtype=np.float32)
         finally:
             self.train(was_training)
         if not np.isfinite(actions).all():  # never hand out, or remember, a NaN plan
