@@ -15,7 +15,15 @@ from gymnasium import spaces
 
 from maskdp_envs.tasks import load_dm_env, task_spec
 
-RESET_OPTIONS = ("physics",)
+RESET_OPTIONS = ("physics", "domain")
+
+# A stored state may sit a little outside a joint's range or inside the floor: MuJoCo's
+# limits and contacts are soft. Over every state of the bundled suites the largest excess
+# is 0.41 (walker, rad or m) and the deepest contact 0.063 m; a state of another domain that
+# happens to have the same length is usually far outside both.
+JOINT_SLACK = 0.6
+MAX_PENETRATION = 0.15
+QUAT_TOLERANCE = 1e-3
 
 
 def check_array(name: str, value: Any, shape: tuple[int, ...], what: str = "") -> np.ndarray:
@@ -42,12 +50,54 @@ def check_options(options: dict | None, allowed: tuple[str, ...]) -> dict:
     return options
 
 
+def check_state_domain(domain: str | None, spec) -> None:
+    """Refuse a physics state recorded in another domain (None: not known, nothing to check)."""
+    if domain is not None and domain != spec.domain:
+        raise ValueError(
+            f"physics state was recorded in the {domain!r} domain; this env is {spec.name} (domain {spec.domain!r})"
+        )
+
+
+def implausibility(physics) -> str | None:
+    """What makes the simulator's current state impossible for its model, or None."""
+    model, data = physics.model, physics.data
+    limited = np.flatnonzero(model.jnt_limited.astype(bool) & (model.jnt_type >= 2))  # slide, hinge
+    if limited.size:
+        q = data.qpos[model.jnt_qposadr[limited]]
+        lo, hi = model.jnt_range[limited, 0], model.jnt_range[limited, 1]
+        excess = np.maximum(lo - q, q - hi)
+        worst = int(np.argmax(excess))
+        if excess[worst] > JOINT_SLACK:
+            j = int(limited[worst])
+            return (
+                f"joint {model.id2name(j, 'joint')!r} is at {q[worst]:.3f}, {excess[worst]:.3f} outside its range "
+                f"[{lo[worst]:.3f}, {hi[worst]:.3f}] (allowed slack {JOINT_SLACK})"
+            )
+    for j in np.flatnonzero(model.jnt_type == 0):  # free joints: position, then a unit quaternion
+        a = int(model.jnt_qposadr[j])
+        norm = float(np.linalg.norm(data.qpos[a + 3 : a + 7]))
+        if abs(norm - 1.0) > QUAT_TOLERANCE:
+            return f"free joint {model.id2name(int(j), 'joint')!r} has a quaternion of norm {norm:.4f}; expected 1"
+    if data.ncon:
+        depth = -float(data.contact.dist[: data.ncon].min())
+        if depth > MAX_PENETRATION:
+            return f"a contact penetrates {depth:.3f} m (at most {MAX_PENETRATION} m expected)"
+    return None
+
+
 class DMControlEnv(gym.Env):
     """A dm-control task with a flat float32 observation and physics-state resets.
 
     reset options:
         physics: a stored physics state (`info["physics"]` of an earlier step, or the
             `physics` array of an episode file) to start from instead of a random start.
+            It must have this task's length and be plausible for this domain's model
+            (joints within their ranges, free-joint quaternions of unit norm, no deep
+            ground penetration), else a ValueError names what is wrong.
+        domain: the domain the physics state was recorded in (an episode directory's or
+            a suite's `domain`, or `env.unwrapped.spec_info.domain` of the env it came
+            from). Give it where you have it: a length and a plausibility check cannot
+            tell every walker state from a cheetah state (both are 18 long); a name can.
 
     info keys (reset and step):
         physics: float64 copy of the current physics state (qpos, qvel, act).
@@ -102,11 +152,27 @@ class DMControlEnv(gym.Env):
     def get_physics_state(self) -> np.ndarray:
         return self._dm.physics.get_state().copy()
 
-    def set_physics_state(self, state) -> np.ndarray:
-        """Restore a stored physics state; returns the observation the simulator gives there."""
-        state = check_array(
-            "physics state", state, (self.spec_info.physics_dim,), f" for {self.spec_info.name} (qpos, qvel, act)"
-        )
+    def set_physics_state(self, state, domain: str | None = None) -> np.ndarray:
+        """Restore a stored physics state; returns the observation the simulator gives there.
+
+        `domain`, where given, must be this env's domain. A state that is implausible for
+        this domain's model is refused, and the simulator is left as it was."""
+        name = self.spec_info.name
+        check_state_domain(domain, self.spec_info)
+        state = check_array("physics state", state, (self.spec_info.physics_dim,), f" for {name} (qpos, qvel, act)")
+        physics = self._dm.physics
+        before = physics.get_state().copy()
+        self._write_state(state)
+        problem = implausibility(physics)
+        if problem is not None:
+            self._write_state(before)
+            raise ValueError(
+                f"physics state is not a plausible {self.spec_info.domain} state: {problem}. "
+                "Is it from another domain of the same length?"
+            )
+        return self._flatten(self._dm.task.get_observation(physics))
+
+    def _write_state(self, state: np.ndarray) -> None:
         physics = self._dm.physics
         with physics.reset_context():
             physics.set_state(state)
@@ -115,10 +181,13 @@ class DMControlEnv(gym.Env):
             # of whatever ran before.
             physics.data.ctrl[:] = 0.0
             physics.data.qacc_warmstart[:] = 0.0
-        return self._flatten(self._dm.task.get_observation(physics))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         options = check_options(options, RESET_OPTIONS)
+        if options.get("physics") is not None:  # refuse a bad state before the episode is touched
+            self.set_physics_state(options["physics"], options.get("domain"))
+        elif options.get("domain") is not None:
+            raise ValueError("reset option 'domain' names the domain of a 'physics' state; give 'physics' with it")
         super().reset(seed=seed)
         if seed is not None:
             self._dm.task.random.seed(seed)

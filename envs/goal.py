@@ -24,7 +24,8 @@ class GoalReachingEnv(SuiteEnv):
     Reward: -L2(achieved_goal, desired_goal); `compute_reward` gives the same on batches.
     The episode truncates when the budget is spent; it never terminates.
 
-    reset options: {"index": i} or {"physics": start_state, "goal": goal_obs, "budget": int}.
+    reset options: {"index": i} or {"physics": start_state, "goal": goal_obs, "budget": int}, with
+    optionally "domain" (where the start state came from; another domain is refused).
 
     info: distance (to the goal now), min_distance (the paper's metric so far), time_left,
     step, index (suite entry, None when explicit), budget, physics.

@@ -25,7 +25,8 @@ class MultiGoalEnv(SuiteEnv):
         time_left: [K] float32 steps until each goal's deadline, 0 once it has passed.
 
     Reward: -L2 to the goal the new state counts for. reset options: {"index": i} or
-    {"physics": start_state, "goals": [K, D], "budgets": K increasing ints}.
+    {"physics": start_state, "goals": [K, D], "budgets": K increasing ints}, optionally with
+    "domain" (where the start state came from; another domain is refused).
 
     info: distance, goal_index (the goal the state counted for), min_distances [K] (inf for
     goals not reached yet; final at truncation), mean_min_distance (at truncation), step,

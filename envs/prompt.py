@@ -24,7 +24,8 @@ class PromptEnv(SuiteEnv):
         prompt_actions: [C, A] the action taken in each of them;
         time_left: [steps left before truncation] as float32.
 
-    reset options: {"index": i} or {"physics", "prompt_observations", "prompt_actions"}.
+    reset options: {"index": i} or {"physics", "prompt_observations", "prompt_actions"},
+    optionally with "domain" (where the start state came from; another domain is refused).
 
     info: return (task reward summed so far), step, index, horizon, physics and, when the
     suite holds it for this horizon, reference_return (the expert data's return over the

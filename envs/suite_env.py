@@ -6,7 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from maskdp_envs.base import DMControlEnv, check_array, check_options
+from maskdp_envs.base import DMControlEnv, check_array, check_options, check_state_domain
 from maskdp_envs.suite import resolve_suite
 
 
@@ -46,8 +46,12 @@ class SuiteEnv(gym.Env):
 
     # -- entry choice
     def _choose(self, options: dict | None) -> tuple[dict, int | None]:
-        allowed = ("index", "physics") + self.explicit_keys
+        allowed = ("index", "physics", "domain") + self.explicit_keys
         options = check_options(options, allowed)
+        if options.get("domain") is not None:
+            if "physics" not in options:
+                raise ValueError("reset option 'domain' names the domain of a 'physics' state; give 'physics' with it")
+            check_state_domain(options["domain"], self.spec_info)
         explicit = [k for k in ("physics",) + self.explicit_keys if k in options]
         if "index" in options and explicit:
             raise ValueError(f"reset options: give either 'index' or {['physics', *self.explicit_keys]}, not both")

@@ -32,6 +32,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
+    parser.commands = {}
     for name, module_name in COMMANDS.items():
         module = importlib.import_module(module_name)
         doc = (module.__doc__ or "").strip()
@@ -51,6 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
         p.set_defaults(_run=module.run, _name=name)
+        parser.commands[name] = p
     return parser
 
 
@@ -59,7 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     unknown model...) is one line on stderr, `maskdp-zoo <cmd>: error: ...`, and exit code 2;
     `--debug` shows the traceback instead."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # name the subcommand, as its own errors do
+        parser.commands[args._name].error(f"unrecognized arguments: {' '.join(unknown)}")
     args._argv = [a for a in argv if a != "--debug"]  # the command line as given, for records such as model cards
     try:
         _set_threads(args.threads)

@@ -128,32 +128,3 @@ def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys
         )
         == 0
     )
-
-
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["eval", "--model", "no-such-model", "--task", "walker-walk"],
-        ["eval", "--model", "maskdp-walker", "--task", "walker-walk", "--kind", "prompt", "--horizon", "0"],
-        ["demo", "--trials", "-1"],
-        ["train-zoo", "--domain", "walker", "--model", "maskdp", "--steps", "-5"],
-        ["collect", "--task", "walker-walk", "--policy", "/no/such/expert", "--episodes", "1", "--out", "x"],
-        ["suites", "--task", "walker-walk", "--episodes", "/no/such/dir"],
-        ["video", "--model", "maskdp-walker", "--task", "walker-walk", "--kind", "goal", "--out", "v.xyz"],
-        ["benchmark", "--domain", "walker", "--limit", "-3"],
-        ["eval", "--model", "maskdp-walker", "--task", "walker-walk", "--set", "[1]"],
-    ],
-)
-def test_user_errors_are_one_line_and_exit_2(argv, capsys, tmp_path, monkeypatch):
-    from maskdp_zoo.cli import main
-
-    monkeypatch.chdir(tmp_path)
-    try:
-        code = main(argv)
-    except SystemExit as err:  # argparse's own errors
-        code = err.code
-    err = capsys.readouterr().err
-    assert code == 2, err
-    lines = [line for line in err.strip().splitlines() if "warn" not in line.lower()]
-    assert len(lines) == 1 and lines[0].startswith(f"maskdp-zoo {argv[0]}: error: "), err
-    assert not list(tmp_path.iterdir())  # refused before any work

@@ -385,3 +385,58 @@ def test_files_are_written_with_the_users_umask(tmp_path):
         os.umask(old)
     for p in (tmp_path / "ckpt").iterdir():
         assert p.stat().st_mode & 0o777 == 0o644, p
+
+
+def test_a_physics_state_from_another_domain_is_refused_and_the_env_keeps_its_state():
+    from maskdp_envs.base import DMControlEnv
+    from maskdp_envs.suite import BUNDLED_DIR, load_suite
+
+    cheetah, walker = DMControlEnv("cheetah", "run"), DMControlEnv("walker", "walk")
+    walker_states = load_suite(BUNDLED_DIR / "walker-walk-goal-s0.npz").arrays["start_physics"]
+    cheetah.reset(seed=0)
+    before = cheetah.get_physics_state()
+    # Named: always refused.
+    with pytest.raises(ValueError, match="recorded in the 'walker' domain; this env is cheetah-run"):
+        cheetah.reset(options={"physics": walker_states[0], "domain": "walker"})
+    with pytest.raises(ValueError, match="give 'physics' with it"):
+        cheetah.reset(options={"domain": "cheetah"})
+    # Unnamed: refused where the model shows it impossible, and the simulator is untouched.
+    refused = 0
+    for state in walker_states[:40]:
+        try:
+            cheetah.set_physics_state(state)
+        except ValueError as err:
+            assert "not a plausible cheetah state" in str(err)
+            assert np.array_equal(cheetah.get_physics_state(), before)
+            refused += 1
+        else:
+            cheetah.set_physics_state(before)
+    assert refused >= 10
+    # The domain's own states all pass, named or not.
+    for state in walker_states[:40]:
+        walker.reset(options={"physics": state, "domain": "walker"})
+    bad = walker_states[0].copy()
+    bad[4] = 3.0  # right knee far outside [-2.62, 0]
+    with pytest.raises(ValueError, match=r"joint 'right_knee' is at 3.000"):
+        walker.set_physics_state(bad)
+    with pytest.raises(ValueError, match="recorded in the 'cheetah' domain"):
+        gym_goal_env("walker-walk").reset(
+            options={"physics": walker_states[0], "domain": "cheetah", "goal": np.zeros(24), "budget": 10}
+        )
+
+
+def test_quadruped_quaternions_must_be_unit():
+    from maskdp_envs.base import DMControlEnv
+
+    env = DMControlEnv("quadruped", "walk")
+    _, info = env.reset(seed=0)
+    state = info["physics"].copy()
+    state[3:7] *= 2.0
+    with pytest.raises(ValueError, match="quaternion of norm 2.0000"):
+        env.reset(options={"physics": state})
+
+
+def gym_goal_env(task: str):
+    import gymnasium as gym
+
+    return gym.make(f"maskdp/{task}-goal-v0").unwrapped

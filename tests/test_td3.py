@@ -272,3 +272,12 @@ def test_cli_evaluate_only_and_help(tiny_run, tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["train-expert", "--help"])
     assert "--snapshot-at" in capsys.readouterr().out
+
+
+def test_exploration_noise_decays_linearly_from_its_start():
+    cfg = TD3Config(exploration_noise=0.1, exploration_noise_start=1.0, exploration_decay_steps=1000).check()
+    assert [round(cfg.exploration_std(s), 6) for s in (0, 500, 1000, 5000)] == [1.0, 0.55, 0.1, 0.1]
+    assert TD3Config().check().exploration_std(0) == 0.2  # constant without a start
+    assert TD3Config.from_dict(TD3Config().to_dict()).exploration_noise_start is None  # older runs load
+    with pytest.raises(ValueError, match="exploration_noise_start must be >= 0"):
+        TD3Config(exploration_noise_start=-1.0).check()

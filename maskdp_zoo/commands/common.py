@@ -64,3 +64,21 @@ def parse_overrides(text: str | None) -> dict:
     if not isinstance(value, dict):
         raise SystemExit(f"--set needs a JSON object of config fields; got {text!r}")
     return value
+
+
+def parse_device(value: str) -> str:
+    """A torch device that exists here: 'cpu', 'cuda', 'cuda:1', 'mps'..."""
+    import torch
+
+    try:
+        device = torch.device(value)
+    except (RuntimeError, ValueError):
+        raise argparse.ArgumentTypeError(f"expected a torch device such as cpu or cuda; got {value!r}") from None
+    available = {
+        "cpu": True,
+        "cuda": torch.cuda.is_available() and (device.index or 0) < torch.cuda.device_count(),
+        "mps": getattr(torch.backends, "mps", None) is not None and torch.backends.mps.is_available(),
+    }
+    if not available.get(device.type, False):
+        raise argparse.ArgumentTypeError(f"device {value!r} is not available on this machine")
+    return value

@@ -19,7 +19,7 @@ import argparse
 import shlex
 import sys
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task
+from maskdp_zoo.commands.common import TASK_HELP, parse_task, positive_int
 
 
 def _int_list(value: str) -> list[int]:
@@ -60,6 +60,8 @@ _HYPER_TYPES = {
     "noise_clip": float,
     "policy_delay": int,
     "exploration_noise": float,
+    "exploration_noise_start": float,
+    "exploration_decay_steps": int,
     "learning_starts": int,
     "buffer_size": int,
     "refill_steps": int,
@@ -112,7 +114,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="no training: evaluate --export-dir, print mean ± std, update its config.json and README.md",
     )
-    g.add_argument("--episodes", type=int, default=10, help="episodes for --evaluate-only (default: 10)")
+    g.add_argument("--episodes", type=positive_int, default=10, help="episodes for --evaluate-only (default: 10)")
     g = p.add_argument_group("TD3 hyperparameters (a fresh run uses the default; a resumed run its checkpoint's)")
     docs = config_field_docs()
     defaults = TD3Config()
@@ -132,8 +134,8 @@ def run(args) -> int:
     if args.evaluate_only:
         return _evaluate_only(args)
     if args.task is None:
-        print("error: --task is required for training (e.g. --task walker-walk)", file=sys.stderr)
-        return 2
+        raise ValueError("--task is required for training (e.g. --task walker-walk)")
+    from maskdp_zoo.experts.td3 import TD3Config
     from maskdp_zoo.experts.train import RunConfig, default_export_dir, default_run_dir, default_snapshots, train
 
     domain, task = args.task
@@ -157,11 +159,10 @@ def run(args) -> int:
         else "",
     )
     overrides = {name: getattr(args, name) for name in _HYPER_TYPES}
-    try:
-        result = train(run_cfg, overrides, handle_signals=True)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    # Refuse bad values before any directory is made (a resume merges them with its checkpoint's).
+    TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
+    run_cfg.check()
+    result = train(run_cfg, overrides, handle_signals=True)
     return 130 if result.stopped == "signal" else 0
 
 
@@ -174,13 +175,8 @@ def _evaluate_only(args) -> int:
     torch.set_num_threads(args.threads)
     export_dir = args.export_dir or (default_export_dir(*args.task) if args.task else None)
     if export_dir is None:
-        print("error: --evaluate-only needs --export-dir (or --task for the default one)", file=sys.stderr)
-        return 2
-    try:
-        returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task)
-    except (ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        raise ValueError("--evaluate-only needs --export-dir (or --task for the default one)")
+    returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task)
     print(
         f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
         f"1000-step episodes (seeds {args.seed}..{args.seed + args.episodes - 1}); "

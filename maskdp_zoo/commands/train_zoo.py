@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from maskdp_zoo.commands.common import nonnegative_int, positive_float, positive_int
+from maskdp_zoo.commands.common import nonnegative_int, parse_device, positive_float, positive_int
 
 
 def step_list(text: str) -> list[int]:
@@ -65,7 +65,12 @@ def add_arguments(p):
         help="comma-separated steps at which to also save the policy to <run-root>/<name>/snapshots/ "
         "(for learning curves), e.g. 5000,10000",
     )
-    p.add_argument("--device", default=None, help="torch device, e.g. cuda or cpu (default: cuda when available)")
+    p.add_argument(
+        "--device",
+        type=parse_device,
+        default=None,
+        help="torch device, e.g. cuda or cpu (default: cuda when available)",
+    )
     p.add_argument(
         "--set",
         default=None,

@@ -59,6 +59,11 @@ class TD3Config:
     """The actor and the target networks are updated once per this many critic updates."""
     exploration_noise: float = 0.2
     """Std of the Gaussian noise added to the actor's action while collecting data."""
+    exploration_noise_start: float | None = None
+    """If set, the exploration std starts here and falls linearly to `exploration_noise` over
+    `exploration_decay_steps` env steps (DrQ-v2's schedule); None keeps it constant."""
+    exploration_decay_steps: int = 0
+    """Env steps over which the exploration std decays (with `exploration_noise_start`)."""
     learning_starts: int = 5000
     """Steps of uniformly random actions before the first update (a fresh run only)."""
     buffer_size: int = 1_000_000
@@ -89,7 +94,11 @@ class TD3Config:
         ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
-        for name in ("learning_starts", "refill_steps"):
+        if self.exploration_noise_start is not None and not self.exploration_noise_start >= 0.0:
+            raise ValueError(f"exploration_noise_start must be >= 0; got {self.exploration_noise_start}")
+        if not self.exploration_noise >= 0.0:
+            raise ValueError(f"exploration_noise must be >= 0; got {self.exploration_noise}")
+        for name in ("learning_starts", "refill_steps", "exploration_decay_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
         if not 0.0 < self.discount <= 1.0:
@@ -98,6 +107,13 @@ class TD3Config:
             raise ValueError(f"tau must be in (0, 1]; got {self.tau}")
         self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
         return self
+
+    def exploration_std(self, step: int) -> float:
+        """The exploration noise std at env step `step`."""
+        if self.exploration_noise_start is None or step >= self.exploration_decay_steps:
+            return float(self.exploration_noise)
+        frac = step / self.exploration_decay_steps
+        return float(self.exploration_noise_start + frac * (self.exploration_noise - self.exploration_noise_start))
 
     def to_dict(self) -> dict:
         d = {f.name: getattr(self, f.name) for f in fields(self)}

@@ -333,16 +333,16 @@ def train(
         spec.obs_dim, spec.action_dim, min(cfg.buffer_size, run.steps + cfg.refill_steps + 10), cfg.n_step, cfg.discount
     )
     collector = _Collector(env, replay, seed, episodes, cfg.episode_steps)
-    act_dim, noise_std = spec.action_dim, cfg.exploration_noise
+    act_dim = spec.action_dim
 
     def explore(obs: np.ndarray) -> np.ndarray:
-        a = agent.act(obs) + rng.normal(0.0, noise_std, act_dim).astype(np.float32)
+        a = agent.act(obs) + rng.normal(0.0, cfg.exploration_std(step), act_dim).astype(np.float32)
         return np.clip(a, -1.0, 1.0, out=a)
 
     if ckpt is not None and cfg.refill_steps:
         log(
             f"refilling the replay buffer: {cfg.refill_steps} steps of the checkpointed policy "
-            f"(exploration noise {noise_std}); not counted as training steps"
+            f"(exploration noise {cfg.exploration_std(step)}); not counted as training steps"
         )
         for _ in range(cfg.refill_steps):
             collector.step(explore(collector.obs))

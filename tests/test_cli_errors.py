@@ -1,0 +1,133 @@
+"""Every user error of the command line is one line, `maskdp-zoo <cmd>: error: ...`, exit
+code 2, no traceback, and is refused before any work (nothing is written)."""
+
+from __future__ import annotations
+
+import pytest
+
+from maskdp_zoo.cli import main
+
+M = ["--model", "maskdp-walker", "--task", "walker-walk"]
+CASES = [
+    # eval
+    ["eval"],
+    ["eval", "--model", "maskdp-walker"],
+    ["eval", "--task", "walker-walk"],
+    ["eval", "--model", "no-such-model", "--task", "walker-walk"],
+    ["eval", "--model", "maskdp-walker", "--task", "walker-fly"],
+    ["eval", "--model", "maskdp-walker", "--task", "walkerwalk"],
+    ["eval", "--model", "maskdp-walker", "--task", "cheetah-run"],
+    ["eval", *M, "--kind", "maze"],
+    ["eval", *M, "--mode", "sideways"],
+    ["eval", *M, "--seeds", "x"],
+    ["eval", *M, "--seeds", "-1"],
+    ["eval", *M, "--seeds", "7"],
+    ["eval", *M, "--limit", "0"],
+    ["eval", *M, "--limit", "abc"],
+    ["eval", *M, "--start", "-2"],
+    ["eval", *M, "--start", "100000"],
+    ["eval", *M, "--kind", "prompt", "--horizon", "0"],
+    ["eval", *M, "--kind", "prompt", "--horizon", "2000"],
+    ["eval", *M, "--num-envs", "0"],
+    ["eval", *M, "--num-envs", "1.5"],
+    ["eval", *M, "--threads", "0"],
+    ["eval", *M, "--threads", "many"],
+    ["eval", *M, "--set", "[1]"],
+    ["eval", *M, "--set", "{bad json"],
+    ["eval", *M, "--set", '{"context": 8}'],
+    ["eval", *M, "--set", '{"no_such_field": 1}'],
+    ["eval", *M, "--set", '{"mode": 3}'],
+    ["eval", "--model", "/no/such/dir", "--task", "walker-walk"],
+    ["eval", *M, "--bogus"],
+    # collect
+    ["collect"],
+    ["collect", "--task", "walker-walk"],
+    ["collect", "--task", "walker-walk", "--dataset", "nope"],
+    ["collect", "--task", "walker-walk", "--policy", "/no/such/expert", "--episodes", "1", "--out", "x"],
+    ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "0", "--out", "x"],
+    ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "1", "--noise", "-1", "--out", "x"],
+    ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "1", "--noise", "nan", "--out", "x"],
+    ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "1"],
+    ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "1", "--start-index", "-1", "--out", "x"],
+    ["collect", "--task", "moon-walk", "--dataset", "heldout"],
+    # suites
+    ["suites"],
+    ["suites", "--task", "walker-walk", "--episodes", "/no/such/dir"],
+    ["suites", "--task", "walker-walk", "--seeds", "-1"],
+    ["suites", "--task", "walker-walk", "--kinds", "maze"],
+    ["suites", "--task", "walker-walk", "--reference", "oracle"],
+    # video
+    ["video"],
+    ["video", *M, "--kind", "goal", "--out", "v.xyz"],
+    ["video", *M, "--kind", "goal", "--out", "v.gif", "--index", "-1"],
+    ["video", *M, "--kind", "goal", "--out", "v.gif", "--index", "99999"],
+    ["video", *M, "--kind", "goal", "--out", "v.gif", "--width", "0"],
+    ["video", *M, "--kind", "goal", "--out", "v.gif", "--height", "-5"],
+    ["video", *M, "--kind", "prompt", "--out", "v.gif", "--horizon", "0"],
+    ["video", *M, "--kind", "goal", "--out", "v.gif", "--suite", "/no/such/suite.npz"],
+    ["video", "--model", "nope", "--task", "walker-walk", "--kind", "goal", "--out", "v.gif"],
+    # benchmark
+    ["benchmark", "--domain", "walker", "--limit", "-3"],
+    ["benchmark", "--domain", "moon"],
+    ["benchmark", "--seeds", "x"],
+    ["benchmark", "--seeds", "9"],
+    ["benchmark", "--num-envs", "0"],
+    ["benchmark", "--horizon", "-1"],
+    ["benchmark", "--kind", "maze"],
+    # demo
+    ["demo", "--trials", "-1"],
+    ["demo", "--trials", "0"],
+    ["demo", "--episodes", "0"],
+    ["demo", "--task", "moon-walk"],
+    ["demo", "--seed", "x"],
+    # train-zoo
+    ["train-zoo"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--steps", "-5"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--batch-size", "0"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--lr", "-1"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--lr", "nan"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--scale", "huge"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--set", "[1]"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--set", '{"no_such": 1}'],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--device", "tpu"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--snapshot-at", "x"],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--episodes", "0"],
+    # train-expert
+    ["train-expert"],
+    ["train-expert", "--task", "walker-fly"],
+    ["train-expert", "--task", "walker-walk", "--steps", "0"],
+    ["train-expert", "--task", "walker-walk", "--steps", "abc"],
+    ["train-expert", "--task", "walker-walk", "--batch-size", "0"],
+    ["train-expert", "--task", "walker-walk", "--discount", "2"],
+    ["train-expert", "--task", "walker-walk", "--hidden-sizes", "a,b"],
+    ["train-expert", "--task", "walker-walk", "--exploration-noise", "-1"],
+    ["train-expert", "--task", "walker-walk", "--snapshot-at", "-5"],
+    ["train-expert", "--evaluate-only", "--export-dir", "/no/such/dir"],
+    ["train-expert", "--evaluate-only", "--export-dir", "checkpoints/td3-walker-walk", "--episodes", "0"],
+    # list / top level
+    ["list", "--bogus"],
+    ["nosuchcommand"],
+]
+
+
+@pytest.mark.parametrize("argv", CASES, ids=" ".join)
+def test_user_errors_are_one_line_and_exit_2(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(argv)
+    except SystemExit as err:  # argparse's own errors
+        code = err.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = [line for line in err.strip().splitlines() if "warn" not in line.lower()]
+    prefix = "maskdp-zoo: error: " if argv[0] not in COMMAND_NAMES else f"maskdp-zoo {argv[0]}: error: "
+    assert len(lines) == 1 and lines[0].startswith(prefix), err
+    assert "Traceback" not in err
+    assert not list(tmp_path.iterdir())  # refused before any work
+
+
+COMMAND_NAMES = {"demo", "list", "eval", "collect", "suites", "train-expert", "train-zoo", "benchmark", "video"}
+
+
+def test_every_subcommand_is_covered():
+    assert {argv[0] for argv in CASES} >= COMMAND_NAMES
