@@ -5,7 +5,7 @@
 Acting fields (`goal_slack`, `query_window`, `long_queries`, `multigoal_slack`, `goal_history`) change how a
 trained policy lays out its query or which goal it chases; `from_pretrained(name, **fields)`
 sets them at load time. This script evaluates the bundled models of each domain on its suites
-(the benchmark's protocol and budget) under the settings the README's "Acting choices" section
+(the benchmark's protocol and budget) under the settings "Acting choices" in docs/experiments.md
 compares, and prints one markdown table per suite kind: the mean min-L2 distance per task
 (mean over the suite seeds; lower is better) and, per row, the ratio to the same model with the
 zoo's own acting fields (the bundled config) measured in this run. `--start 20` evaluates

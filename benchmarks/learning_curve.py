@@ -16,6 +16,7 @@ and, per step where all models have a policy, the ratio MaskDP / best baseline.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import re
 import warnings
 from pathlib import Path
@@ -25,7 +26,7 @@ import torch
 
 from maskdp_envs.tasks import TASKS
 from maskdp_zoo import evaluate, from_pretrained
-from maskdp_zoo.models.configs import ACTING_FIELDS, preset
+from maskdp_zoo.models.configs import preset
 
 
 def checkpoints_along(run_dir: Path) -> dict[int, Path]:
@@ -48,7 +49,7 @@ def main():
     args = p.parse_args()
     torch.set_num_threads(1)
     warnings.filterwarnings("ignore")
-    acting = {k: getattr(preset("maskdp", "zoo"), k) for k in ACTING_FIELDS}
+    acting = dataclasses.asdict(preset("maskdp", "zoo").acting)
     tasks = [f"{args.domain}-{t}" for t in TASKS[args.domain]]
     table: dict[str, dict[int, float]] = {}
     for model in args.models:

@@ -2,7 +2,7 @@
 on walker-walk data from a fixed state-feedback policy (no expert needed).
 
     python benchmarks/small_goal_reaching.py [--steps 3000] [--batch-size 32] [--lr 1e-3] [--seed 0]
-        [--models MaskDP] [--maskdp-config '{"mask_jointly": true}']
+        [--models MaskDP] [--maskdp-config '{"loss": "masked"}']
 
 The data policy is a = tanh(K s) with N(0, 0.2) action noise (K fixed by the seed); 8
 episodes train, 2 held-out episodes give 24 goal-suite entries (budget T + 3). Every model
@@ -50,7 +50,7 @@ def main():
         help="which models to train (default: all three)",
     )
     p.add_argument(
-        "--maskdp-config", default="{}", help="JSON of MaskDP config fields to try, e.g. '{\"mask_jointly\": true}'"
+        "--maskdp-config", default="{}", help='JSON of MaskDP config fields to try, e.g. \'{"loss": "masked"}\''
     )
     args = p.parse_args()
     maskdp_fields = {"width": 64, "context": 24, "heads": 4, **json.loads(args.maskdp_config)}

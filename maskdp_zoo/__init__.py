@@ -11,7 +11,15 @@ import maskdp_envs  # noqa: F401  (registers the environments)
 from maskdp_zoo.data import TrajectoryDataset, collect, read_episodes, write_episode
 from maskdp_zoo.evaluation import evaluate
 from maskdp_zoo.hub import list_models
-from maskdp_zoo.models.configs import GoalGPTConfig, GoalMLPConfig, GPTConfig, MaskDPConfig, TrainConfig, preset
+from maskdp_zoo.models.configs import (
+    ActingConfig,
+    GoalGPTConfig,
+    GoalMLPConfig,
+    GPTConfig,
+    MaskDPConfig,
+    TrainConfig,
+    preset,
+)
 from maskdp_zoo.policies import GPT, GoalGPT, GoalMLP, MaskDP, Policy, from_pretrained
 from maskdp_zoo.training import fit
 
@@ -25,6 +33,7 @@ __all__ = [
     "from_pretrained",
     "list_models",
     "preset",
+    "ActingConfig",
     "MaskDPConfig",
     "GoalMLPConfig",
     "GoalGPTConfig",

@@ -1,16 +1,18 @@
-"""Atomic file writes: write to a temporary file in the target folder, then rename it into place,
-so a reader (or a crash) never sees half a file. `atomic_write` is the envs package's (which
-imports nothing from maskdp_zoo), shared here. `sha256` names a file's exact bytes."""
+"""Files: atomic writes (a temporary file in the target folder, fsynced, then renamed into
+place, so a reader or a crash never sees half a file; `atomic_write` is the envs package's,
+which imports nothing from maskdp_zoo), `sha256` of a file's exact bytes, and the one CSV log
+every trainer appends to."""
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import os
 from pathlib import Path
 
 from maskdp_envs.npz import atomic_write
 
-__all__ = ["atomic_write", "atomic_write_text", "sha256"]
+__all__ = ["append_csv", "atomic_write", "atomic_write_text", "read_csv", "sha256"]
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -19,3 +21,29 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 def sha256(path: str | os.PathLike) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def append_csv(path: str | os.PathLike, row: dict, columns: list[str] | None = None) -> None:
+    """Append `row` to the CSV log at `path`. A new file gets a header (`columns`, else the
+    row's keys); an existing one keeps its own columns (a missing value is left empty, a key
+    it lacks is dropped)."""
+    path = Path(path)
+    new = not path.exists() or path.stat().st_size == 0
+    if new:
+        fields = list(columns or row)
+    else:
+        with open(path, newline="") as f:
+            fields = next(csv.reader(f))
+    with open(path, "a", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+        if new:
+            w.writeheader()
+        w.writerow(row)
+
+
+def read_csv(path: str | os.PathLike) -> list[dict]:
+    """The rows of a CSV log as dicts of strings ([] when there is no file)."""
+    if not Path(path).exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))

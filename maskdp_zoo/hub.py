@@ -9,6 +9,7 @@ Resolution order for `name_or_path`:
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import os
@@ -166,26 +167,42 @@ def verify_manifest(directory: str | os.PathLike) -> bool:
 
 
 def upgrade_checkpoint(directory: str | os.PathLike) -> dict:
-    """The explicit upgrade path for a checkpoint saved by an older maskdp-zoo: write the config
-    fields it predates with the values it acted and trained with then (`LEGACY_VALUES`), then
-    (re)write its sha256 manifest. Returns the fields added. Refuses a config that is not a
-    zoo model's, or one with fields this version does not know."""
+    """The explicit upgrade path for a checkpoint saved by an older maskdp-zoo, whose config.json
+    is flat: its acting fields move under "acting", and fields this version dropped are removed
+    where they hold the one value it implements (`REMOVED_FIELDS`). Then the sha256 manifest is
+    (re)written. Returns what changed, {field: (old, new)}. Refuses a config that would then not
+    load (a dropped field with another value, a missing field), leaving the directory as it was."""
     from maskdp_zoo.fileio import atomic_write_text
-    from maskdp_zoo.models.configs import CONFIG_CLASSES, LEGACY_VALUES
+    from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIG_CLASSES, REMOVED_FIELDS, ActingConfig
 
     directory = Path(directory)
     config = read_config(directory)
     cls = CONFIG_CLASSES.get(config.get("model_type")) if isinstance(config, dict) else None
-    added = {}
+    changes = {}
     if cls is not None:
-        missing = sorted(set(cls.__dataclass_fields__) - set(config))
-        unknown = [k for k in missing if k not in LEGACY_VALUES]
-        if unknown:
-            raise ValueError(f"{directory}: no legacy value is known for {unknown}; cannot upgrade")
-        added = {k: LEGACY_VALUES[k] for k in missing}
-        if added:
-            config = {**config, **added}
-            cls.from_dict(config, require_all=True)  # the upgraded config must load
+        config = dict(config)
+        unsupported = {k: config[k] for k in REMOVED_FIELDS if k in config and config[k] != REMOVED_FIELDS[k]}
+        if unsupported:
+            raise ValueError(
+                f"{directory}: trained with {unsupported}, which this version no longer implements "
+                f"(it supports only {[f'{k}={REMOVED_FIELDS[k]!r}' for k in unsupported]}); cannot upgrade"
+            )
+        for k in [k for k in REMOVED_FIELDS if k in config]:
+            changes[k] = (config.pop(k), None)
+        flat = {k: config.pop(k) for k in ACTING_FIELDS if k in config}
+        if flat:
+            config["acting"] = {**config.get("acting", {}), **flat}
+            changes.update({k: (v, f"acting.{k}") for k, v in flat.items()})
+            if config["model_type"] != "maskdp":  # the baselines read multigoal_slack only; the
+                # fields their configs never had are recorded at their defaults
+                unread = {k: v for k, v in dataclasses.asdict(ActingConfig()).items() if k not in config["acting"]}
+                config["acting"].update(unread)
+                changes.update({k: (None, f"acting.{k}") for k in unread})
+        if changes:
+            try:
+                cls.from_dict(config, require_all=True)  # the upgraded config must load
+            except ValueError as err:
+                raise ValueError(f"{directory}: cannot upgrade: {err}") from None
             atomic_write_text(directory / CONFIG_NAME, json.dumps(config, indent=2, sort_keys=True) + "\n")
     write_manifest(directory)
-    return added
+    return changes

@@ -11,9 +11,10 @@ set -u
 cd "$(dirname "$0")/.."
 mkdir -p runs/zoo
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 PYTHONUNBUFFERED=1
-STEPS=${STEPS:-}  # empty: the zoo's budget for the domain (train-zoo --help)
-BATCH=${BATCH:-64}
-LR=${LR:-1e-3}
+# Empty: the zoo's recipe, TrainConfig.zoo(domain) (train-zoo --help shows it).
+STEPS=${STEPS:-}
+BATCH=${BATCH:-}
+LR=${LR:-}
 SNAPSHOT_AT=${SNAPSHOT_AT:-}  # e.g. 5000,10000: also keep the policy at these steps (learning curves)
 QUEUES=${QUEUES:-2}  # 1: one queue (leaves the other core to expert training)
 NICE=${NICE:-0}  # 0: the zoo takes precedence over expert training (nice 10) on shared cores
@@ -21,9 +22,9 @@ NICE=${NICE:-0}  # 0: the zoo takes precedence over expert training (nice 10) on
 queue() {
   for spec in "$@"; do
     read -r domain model <<< "$spec"
-    echo "[$(date '+%F %T')] $model-$domain: ${STEPS:-default} steps, batch $BATCH, lr $LR"
-    nice -n "$NICE" maskdp-zoo train-zoo --domain "$domain" --model "$model" ${STEPS:+--steps "$STEPS"} --batch-size "$BATCH" \
-      --lr "$LR" --threads 1 ${SNAPSHOT_AT:+--snapshot-at "$SNAPSHOT_AT"} >> "runs/zoo/$model-$domain.log" 2>&1
+    echo "[$(date '+%F %T')] $model-$domain: steps ${STEPS:-recipe}, batch ${BATCH:-recipe}, lr ${LR:-recipe}"
+    nice -n "$NICE" maskdp-zoo train-zoo --domain "$domain" --model "$model" ${STEPS:+--steps "$STEPS"} \
+      ${BATCH:+--batch-size "$BATCH"} ${LR:+--lr "$LR"} --threads 1 ${SNAPSHOT_AT:+--snapshot-at "$SNAPSHOT_AT"} >> "runs/zoo/$model-$domain.log" 2>&1
     echo "[$(date '+%F %T')] $model-$domain exited with $?"
   done
 }

@@ -219,9 +219,10 @@ def test_a_flipped_byte_in_a_weight_file_is_a_clear_error(saved):
         (lambda c: [c], "must be a JSON object"),
         (lambda c: {**c, "obs_dim": "24"}, r"'obs_dim' of maskdp must be int; got '24'"),
         (
-            lambda c: {k: v for k, v in c.items() if k != "goal_history"},
-            r"lacks field\(s\) \['goal_history'\].*upgrade_checkpoint",
+            lambda c: {**c, "acting": {k: v for k, v in c["acting"].items() if k != "goal_history"}},
+            r"lacks field\(s\) \['goal_history'\] for maskdp acting",
         ),
+        (lambda c: {**c, "acting": {**c["acting"], "mode": "sideways"}}, r"mode must be one of"),
         (lambda c: {**c, "surprise": 1}, r"unknown field\(s\) \['surprise'\]"),
     ],
 )
@@ -236,7 +237,7 @@ def test_a_bad_config_is_a_clear_error(saved, edit, message):
 
 
 def test_only_acting_fields_can_be_overridden_at_load(saved):
-    assert MaskDP.from_pretrained(saved, mode="open-loop", goal_slack=1).config.goal_slack == 1
+    assert MaskDP.from_pretrained(saved, mode="open-loop", goal_slack=1).config.acting.goal_slack == 1
     with pytest.raises(ValueError, match=r"\['context'\] are architecture or training fields"):
         MaskDP.from_pretrained(saved, context=8)
 
@@ -245,13 +246,18 @@ def test_an_old_checkpoint_is_upgraded_explicitly(saved):
     from maskdp_zoo.hub import upgrade_checkpoint
 
     config = json.loads((saved / "config.json").read_text())
-    del config["query_rows"]
-    (saved / "config.json").write_text(json.dumps(config))
+    flat = {**{k: v for k, v in config.items() if k != "acting"}, **config["acting"], "query_rows": 0.0}
+    (saved / "config.json").write_text(json.dumps(flat))  # the older, flat layout with a dropped field
     (saved / "sha256.json").unlink()
-    with pytest.warns(UserWarning, match="no sha256.json"), pytest.raises(ValueError, match="lacks field"):
+    with pytest.warns(UserWarning, match="no sha256.json"), pytest.raises(ValueError, match="upgrade_checkpoint"):
         MaskDP.from_pretrained(saved)
-    assert upgrade_checkpoint(saved) == {"query_rows": 0.0}
-    assert MaskDP.from_pretrained(saved).config.query_rows == 0.0
+    changes = upgrade_checkpoint(saved)
+    assert changes["query_rows"] == (0.0, None) and changes["goal_history"] == (0, "acting.goal_history")
+    assert MaskDP.from_pretrained(saved).config == MaskDP(config).config
+    (saved / "config.json").write_text(json.dumps({**flat, "mask_jointly": True}))
+    with pytest.raises(ValueError, match=r"trained with \{'mask_jointly': True\}, which this version no longer"):
+        upgrade_checkpoint(saved)
+    assert json.loads((saved / "config.json").read_text())["mask_jointly"] is True  # left as it was
 
 
 def test_a_corrupt_suite_names_the_file(tmp_path):
@@ -312,6 +318,27 @@ def test_batch_sizes_must_agree_and_episode_start_must_fit_the_batch(goal_obs):
         with pytest.raises(ValueError, match="episode_start must hold one bool per env"):
             policy.predict(b, None, episode_start=bad)
     assert policy.predict(b, None, episode_start=[True, False])[0].shape == (2, 6)
+
+
+def test_the_env_kind_is_given_or_read_from_unambiguous_keys(goal_obs):
+    policy = MaskDP.from_pretrained("maskdp-walker")
+    goal, multigoal = goal_obs
+    np.testing.assert_array_equal(policy.act(goal, kind="goal"), policy.act(goal))
+    with pytest.raises(ValueError, match="a prompt observation needs 'prompt_observations'"):
+        policy.act(goal, kind="prompt")
+    with pytest.raises(ValueError, match="unknown env kind 'maze'"):
+        policy.act(goal, kind="maze")
+    mixed = {**multigoal, "prompt_observations": np.zeros((4, 24), np.float32)}
+    with pytest.raises(ValueError, match=r"holds the keys of \['multigoal', 'prompt'\] envs; pass kind="):
+        policy.act(mixed)
+    with pytest.raises(ValueError, match="GoalMLP acts in \\['goal', 'multigoal'\\] envs, not in a prompt env"):
+        maskdp_zoo_load("goal-mlp-walker").act(goal, kind="prompt")
+
+
+def maskdp_zoo_load(name):
+    import maskdp_zoo
+
+    return maskdp_zoo.from_pretrained(name)
 
 
 def test_a_new_episode_with_the_same_budget_is_not_the_old_one(goal_obs):

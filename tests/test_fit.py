@@ -108,14 +108,16 @@ def test_a_run_of_another_model_config_is_not_resumed(dataset, tmp_path):
     assert all(torch.equal(before[k], v) for k, v in other.state_dict().items())  # its weights are untouched
     acting = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", goal_history=4))
     assert fit(acting, dataset, run_dir=tmp_path, steps=20, **FAST)["step"] == 20  # acting fields may differ
-    state = tmp_path / "checkpoint.json"  # a run saved before the library had `query_rows`: it was 0 then
+    state = tmp_path / "checkpoint.json"  # a run saved by an older version: a flat config with a dropped field
     meta = json.loads(state.read_text())
-    del meta["model_config"]["query_rows"]
+    meta["model_config"].update(query_rows=0.0, goal_slack=0)
     state.write_text(json.dumps(meta))
     assert fit(make_policy(), dataset, run_dir=tmp_path, steps=25, **FAST)["step"] == 25
-    rows = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", query_rows=0.5))
-    with pytest.raises(ValueError, match=r"'query_rows': \(0.0, 0.5\)"):
-        fit(rows, dataset, run_dir=tmp_path, steps=30, **FAST)
+    meta = json.loads(state.read_text())
+    meta["model_config"].update(query_rows=0.5)  # trained with a variant this version lacks
+    state.write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"'query_rows': \(0.5, None\)"):
+        fit(make_policy(), dataset, run_dir=tmp_path, steps=30, **FAST)
 
 
 def test_checkpoints_are_pickle_free(dataset, tmp_path, monkeypatch):

@@ -12,6 +12,7 @@ from safetensors.torch import load_file, save_file
 
 import maskdp_zoo
 from maskdp_zoo import GPT, GoalGPT, GoalMLP, MaskDP, preset
+from maskdp_zoo.policies.queries import goal_query, history_room, prompt_query
 
 WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
 
@@ -19,6 +20,12 @@ WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
 def tiny(cls, **fields):
     torch.manual_seed(0)
     return cls(preset(cls.config_class().model_type, "tiny", **{**WALKER, **fields}))
+
+
+def query_of(policy, state, goals, time_left, slack, history=()):
+    """The policy's goal query: (query, current step, last goal's step)."""
+    q = policy.goal_query(state, goals, time_left, slack, history)
+    return q, q.first, q.end
 
 
 def rollout(policy, env, index, vector=False):
@@ -79,8 +86,8 @@ def test_maskdp_modes_plan_and_queue(mode, suite_paths):
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
     if mode == "open-loop":  # the first plan is executed as planned
         obs, info0 = env.reset(options={"index": 0})
-        q = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)[0]
-        plan = policy.inpaint(q["states"], q["actions"], q["state_mask"], q["action_mask"])[1]
+        q = query_of(policy, obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)[0]
+        plan = policy.inpaint(q.states, q.actions, q.state_mask, q.action_mask)[1]
         np.testing.assert_allclose(actions[: len(plan) - 1], plan[:-1], atol=1e-5)
 
 
@@ -214,41 +221,31 @@ def test_hub_repo_id_is_read_from_the_local_cache_offline(tmp_path, monkeypatch)
         assert torch.equal(a, b)
 
 
-@pytest.mark.parametrize("per_sample", [False, True])
-def test_random_masking_keeps_states_and_actions_independently(per_sample):
-    model = tiny(MaskDP, ratio_per_sample=per_sample).model
+def test_random_masking_keeps_states_and_actions_independently():
+    model = tiny(MaskDP).model
     visible = model.random_masking(256, 16, np.random.default_rng(0))  # [B, 2T]
     states, actions = visible[:, 0::2], visible[:, 1::2]
     assert visible.shape == (256, 32) and states.sum(1).min() >= 1 and actions.sum(1).min() >= 1
     assert torch.equal(states.sum(1), actions.sum(1))  # same ratio for both ...
     assert not torch.equal(states, actions)  # ... but drawn independently
-    counts = set(states.sum(1).tolist())
-    assert (len(counts) > 1) == per_sample  # one ratio per batch unless per sample
-    assert counts <= {max(1, round(16 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
-
-
-def test_joint_masking_is_one_subset_of_all_tokens():
-    model = tiny(MaskDP, mask_jointly=True).model
-    visible = model.random_masking(512, 16, np.random.default_rng(0))
-    counts = set(visible.sum(1).tolist())
-    assert len(counts) == 1 and counts <= {max(1, round(32 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
-    # unlike independent masking, a row may keep no action at all (as in a goal-reaching query)
+    assert len(set(states.sum(1).tolist())) == 1  # one ratio per batch
     rng = np.random.default_rng(1)
-    assert any(not model.random_masking(64, 16, rng)[:, 1::2].any(1).all() for _ in range(20))
+    counts = {int(model.random_masking(4, 16, rng)[0, 0::2].sum()) for _ in range(200)}
+    assert counts == {max(1, round(16 * (1 - r))) for r in (0.15, 0.35, 0.55, 0.75, 0.95)}
 
 
 def test_multigoal_window_keeps_queries_inside_the_context(suite_paths):
     env = gym.make("maskdp/walker-walk-multigoal-v0", suite=suite_paths[("walker", "walk", "multigoal")])
     obs, _ = env.reset(options={"index": 0})
     full = tiny(MaskDP)  # context 16
-    q, _, last = full._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
-    assert last == 65 and q["state_mask"].sum() == 6  # start + 5 goals, interpolated positions
+    q, _, last = query_of(full, obs["observation"], obs["goals"], obs["time_left"], 0)
+    assert last == 65 and q.state_mask.sum() == 6  # start + 5 goals, interpolated positions
     window = tiny(MaskDP, long_queries="window")
-    q, _, last = window._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
-    assert last == 17 and q["state_mask"].sum() == 2  # no goal fits in 16 steps: the first is kept alone
+    q, _, last = query_of(window, obs["observation"], obs["goals"], obs["time_left"], 0)
+    assert last == 17 and q.state_mask.sum() == 2  # no goal fits in 16 steps: the first is kept alone
     wide = tiny(MaskDP, long_queries="window", context=32)
-    q, _, last = wide._goal_query(obs["observation"], obs["goals"], obs["time_left"], 0)
-    assert last == 29 and q["state_mask"].sum() == 3  # goals at 17 and 29 fit, 41.. wait their turn
+    q, _, last = query_of(wide, obs["observation"], obs["goals"], obs["time_left"], 0)
+    assert last == 29 and q.state_mask.sum() == 3  # goals at 17 and 29 fit, 41.. wait their turn
     actions, info = rollout(window, env, 0)
     assert len(actions) == 65 and np.all(np.isfinite(info["min_distances"]))
     with pytest.raises(ValueError, match="long_queries"):
@@ -277,9 +274,9 @@ def test_multigoal_slack_moves_on_once_a_goal_is_due(cls, suite_paths):
     batch = {k: np.asarray(v, np.float32)[None] for k, v in obs.items()}
     if cls is MaskDP:
         k = policy.pursued_goal(obs["time_left"])
-        q, _, last = policy._goal_query(obs["observation"], obs["goals"][k:], obs["time_left"][k:], 5)
-        assert k == 1 and last == 24 and q["state_mask"].sum() == 3  # goals 2 and 3 (due at 24, 36) fit in 32
-        assert np.array_equal(q["states"][12], obs["goals"][1]) and np.array_equal(q["states"][24], obs["goals"][2])
+        q, _, last = query_of(policy, obs["observation"], obs["goals"][k:], obs["time_left"][k:], 5)
+        assert k == 1 and last == 24 and q.state_mask.sum() == 3  # goals 2 and 3 (due at 24, 36) fit in 32
+        assert np.array_equal(q.states[12], obs["goals"][1]) and np.array_equal(q.states[24], obs["goals"][2])
     else:
         from maskdp_zoo.policies.baselines import current_goals
 
@@ -294,29 +291,25 @@ def test_goal_slack_and_query_window_shape_the_goal_query(suite_paths):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
     obs, _ = env.reset(options={"index": 0})
     budget = int(obs["time_left"][0])
-    q, _, last = tiny(MaskDP)._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
-    assert last == budget and len(q["state_mask"]) == budget + 1 and q["state_mask"][[0, budget]].all()
+    q, _, last = query_of(tiny(MaskDP), obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
+    assert last == budget and len(q.state_mask) == budget + 1 and q.state_mask[[0, budget]].all()
     slack = tiny(MaskDP, goal_slack=3)
-    q, _, last = slack._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], slack.config.goal_slack)
-    assert last == budget - 3 and np.array_equal(q["states"][last], obs["desired_goal"])
+    q, _, last = query_of(slack, obs["observation"], [obs["desired_goal"]], obs["time_left"], 3)
+    assert last == budget - 3 and np.array_equal(q.states[last], obs["desired_goal"])
     ctx = tiny(MaskDP, query_window="context", context=32)
-    q, _, last = ctx._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
-    assert last == budget and len(q["state_mask"]) == 32 and q["state_mask"].sum() == 2  # the rest is masked
+    q, _, last = query_of(ctx, obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)
+    assert last == budget and len(q.state_mask) == 32 and q.state_mask.sum() == 2  # the rest is masked
     actions, info = rollout(ctx, env, 0)
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
     with pytest.raises(ValueError, match="query_window"):
         tiny(MaskDP, query_window="full")
 
 
-def test_position_encodings():
-    tokens = tiny(MaskDP).model
-    steps = tiny(MaskDP, position_encoding="timesteps").model
-    pt, ps = tokens.positions(10), steps.positions(10)
-    assert pt.shape == ps.shape == (10, 32)
-    assert not torch.equal(pt[0], pt[1]) and torch.equal(ps[0], ps[1]) and not torch.equal(ps[1], ps[2])
-    assert steps.positions(80).shape == (80, 32)  # beyond the context (16 steps): interpolated
-    with pytest.raises(ValueError, match="position_encoding"):
-        tiny(MaskDP, position_encoding="learned")
+def test_positions_are_one_per_token_and_interpolate_past_the_context():
+    model = tiny(MaskDP).model
+    pt = model.positions(10)
+    assert pt.shape == (10, 32) and not torch.equal(pt[0], pt[1])
+    assert model.positions(80).shape == (80, 32)  # beyond the context (16 steps): interpolated
 
 
 def test_masked_loss_scores_only_masked_tokens():
@@ -339,34 +332,26 @@ def test_masked_loss_scores_only_masked_tokens():
         tiny(MaskDP, loss="l1")
 
 
-def test_action_free_rows_hide_every_action_of_some_rows():
-    rng = np.random.default_rng(0)
-    base = tiny(MaskDP).model.random_masking(400, 16, np.random.default_rng(0))
-    assert base[:, 1::2].any(1).all()  # independent masking always keeps an action
-    for jointly in (False, True):
-        visible = tiny(MaskDP, action_free_rows=0.5, mask_jointly=jointly).model.random_masking(400, 16, rng)
-        free = ~visible[:, 1::2].any(1)
-        assert 0.3 < free.float().mean() < 0.7 and visible.any(1).all()  # every row still keeps a token
-    with pytest.raises(ValueError, match="action_free_rows"):
-        tiny(MaskDP, action_free_rows=1.5)
+def test_configs_are_validated_where_they_are_defined():
+    from maskdp_zoo.models.configs import ActingConfig, MaskDPConfig
 
-
-def test_query_rows_are_masked_like_acting_queries():
-    T = 16
-    visible = tiny(MaskDP, query_rows=1.0).model.random_masking(300, T, np.random.default_rng(0))
-    s, a = visible[:, 0::2], visible[:, 1::2]
-    h = a.sum(1)  # the shown history: actions 0 .. h-1, nothing after
-    assert torch.equal(a, torch.arange(T)[None] < h[:, None])
-    for r in range(300):
-        assert s[r, : h[r] + 1].all()  # history states and the current state
-        assert 0 <= s[r, h[r] + 1 :].sum() <= 2  # at most two goals later
-    goals = s.sum(1) - h - 1
-    assert {0, 1, 2} <= set(goals.tolist()) and h.min() == 0 and h.max() == T - 2
-    mixed = tiny(MaskDP, query_rows=0.5).model.random_masking(400, T, np.random.default_rng(1))
-    prefix = (mixed[:, 1::2] == (torch.arange(T)[None] < mixed[:, 1::2].sum(1, keepdim=True))).all(1)
-    assert 0.4 < prefix.float().mean() < 0.75  # the query rows, and random rows that happen to look alike
-    with pytest.raises(ValueError, match="query_rows"):
-        tiny(MaskDP, query_rows=-0.1)
+    with pytest.raises(ValueError, match="mode must be one of"):
+        ActingConfig(mode="sideways")
+    with pytest.raises(ValueError, match="goal_history counts steps"):
+        ActingConfig(goal_history=-1)
+    with pytest.raises(ValueError, match="config field 'goal_slack' of acting must be int"):
+        ActingConfig(goal_slack="3")
+    with pytest.raises(ValueError, match="width 30 must be a multiple of heads 4"):
+        MaskDPConfig(width=30)
+    with pytest.raises(ValueError, match="mask_ratios must be fractions"):
+        MaskDPConfig(mask_ratios=(0.5, 1.0))
+    with pytest.raises(ValueError, match="encoder_depth must be >= 1"):
+        MaskDPConfig(encoder_depth=0)
+    config = preset("maskdp", "tiny", obs_dim=24, action_dim=6, goal_history=4)
+    assert config.acting.goal_history == 4
+    assert type(config).from_dict(config.to_dict(), require_all=True) == config  # JSON round trip
+    with pytest.raises(ValueError, match="not acting fields"):
+        config.replace_acting(width=8)
 
 
 def test_goal_history_shows_the_episodes_last_steps_before_the_current_state(suite_paths):
@@ -379,20 +364,41 @@ def test_goal_history_shows_the_episodes_last_steps_before_the_current_state(sui
         seen.append((obs["observation"], a))
         obs, *_ = env.step(a)
     mem = policy._memory[0]
-    assert len(mem["goal_hist"]) == 4
-    assert all(np.array_equal(s, hs) and np.array_equal(a, ha) for (s, a), (hs, ha) in zip(seen[-4:], mem["goal_hist"]))
-    hist = policy._goal_history(mem, obs["time_left"])
-    q, h, last = policy._goal_query(obs["observation"], [obs["desired_goal"]], obs["time_left"], 0, hist)
-    assert h == 4 and last == 4 + int(obs["time_left"][0]) and len(q["state_mask"]) == 32
-    assert q["state_mask"][:5].all() and q["action_mask"][:4].all() and not q["action_mask"][4:].any()
-    assert np.array_equal(q["states"][4], obs["observation"]) and np.array_equal(q["states"][last], obs["desired_goal"])
+    pairs = list(zip(mem.states, mem.actions))
+    assert len(pairs) == 4
+    assert all(np.array_equal(s, hs) and np.array_equal(a, ha) for (s, a), (hs, ha) in zip(seen[-4:], pairs))
+    q, h, last = query_of(policy, obs["observation"], [obs["desired_goal"]], obs["time_left"], 0, tuple(pairs))
+    assert h == 4 and last == 4 + int(obs["time_left"][0]) and len(q.state_mask) == 32
+    assert q.state_mask[:5].all() and q.action_mask[:4].all() and not q.action_mask[4:].any()
+    assert np.array_equal(q.states[4], obs["observation"]) and np.array_equal(q.states[last], obs["desired_goal"])
     # the history makes room for the goal: never pushes it out of the context
-    assert len(policy._goal_history(mem, np.array([29.0], np.float32))) == 1
-    assert policy._goal_history(mem, np.array([31.0], np.float32)) == []
+    assert history_room(32, np.array([29.0], np.float32)) == 1
+    assert history_room(32, np.array([31.0], np.float32)) == 0
     obs, _ = env.reset(options={"index": 1})  # a new episode starts with no history
     policy.act(obs)
-    assert len(policy._memory[0]["goal_hist"]) == 1
+    assert len(policy._memory[0].states) == 1
     actions, info = rollout(policy, env, 0)
     assert len(actions) == info["budget"] and np.isfinite(info["min_distance"])
     with pytest.raises(ValueError, match="goal_history"):
         tiny(MaskDP, goal_history=-1)
+
+
+def test_query_builders_are_pure_functions_of_what_the_env_shows():
+    state, goals = np.full(3, 1.0, np.float32), [np.full(3, 2.0, np.float32), np.full(3, 3.0, np.float32)]
+    q = goal_query(state, goals, [4, 6], action_dim=2, slack=1, context=8)
+    assert (q.first, q.end, len(q)) == (0, 5, 6)  # goals due 1 step early: at steps 3 and 5
+    assert q.state_mask.tolist() == [True, False, False, True, False, True] and not q.action_mask.any()
+    assert q.states[3].tolist() == [2.0] * 3 and q.states[5].tolist() == [3.0] * 3
+    window = goal_query(state, goals, [4, 12], action_dim=2, slack=0, context=8, long_queries="window")
+    assert (window.end, window.state_mask.sum()) == (4, 2)  # the second goal (step 12) waits its turn
+    padded = goal_query(state, goals[:1], [3], action_dim=2, slack=0, context=8, query_window="context")
+    assert len(padded) == 8 and padded.state_mask.sum() == 2
+    history = ((np.zeros(3, np.float32), np.ones(2, np.float32)),)
+    shown = goal_query(state, goals[:1], [3], action_dim=2, slack=0, context=8, history=history)
+    assert (shown.first, shown.end) == (1, 4) and shown.action_mask.tolist() == [True, False, False, False, False]
+    p = prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 100.0, context=8)
+    assert (p.first, p.end, len(p)) == (2, 8, 8) and p.state_mask[:3].all() and not p.state_mask[3:].any()
+    assert prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 1.0, context=8).end == 4  # the episode ends
+    before = state.copy()
+    goal_query(state, goals, [4, 6], action_dim=2, slack=0, context=8)
+    assert np.array_equal(state, before)  # inputs are not changed

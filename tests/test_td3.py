@@ -13,7 +13,7 @@ import torch
 
 from maskdp_zoo.experts import ExpertActor, TD3Agent, TD3Config
 from maskdp_zoo.experts.actor import ACTION_GRID
-from maskdp_zoo.experts.export import evaluate
+from maskdp_zoo.experts.export import task_returns
 from maskdp_zoo.experts.td3 import NStepReplay
 from maskdp_zoo.experts.train import RunConfig, load_checkpoint, save_checkpoint, train
 
@@ -102,7 +102,9 @@ def test_short_run_beats_random_policy(tmp_path):
     )
     result = train(run, cfg, log=lambda s: None)
     rng = np.random.default_rng(0)
-    random_returns = evaluate(lambda o: rng.uniform(-1, 1, 6).astype(np.float32), "cheetah", "run", 2, 1_000_000, 200)
+    random_returns = task_returns(
+        lambda o: rng.uniform(-1, 1, 6).astype(np.float32), "cheetah", "run", 2, 1_000_000, 200
+    )
     trained = result.last_eval[0]
     assert trained > 2.5 * random_returns.mean() and trained > random_returns.mean() + 2.0, (
         trained,
@@ -136,7 +138,10 @@ def test_resume_continues_step_count_and_appends_logs(tiny_run, tmp_path):
     assert float(after[2]["wall_time_s"]) >= float(before[1]["wall_time_s"])
     assert [r["step"] for r in _rows(tmp_path / "run" / "metrics.csv")] == ["300", "600", "900", "1200"]
     assert len(json.loads((tmp_path / "run" / "run.json").read_text())["sessions"]) == 2
-    assert len(list((tmp_path / "run").glob("checkpoint-*.safetensors"))) == 1  # the old one was replaced
+    assert sorted(p.name for p in (tmp_path / "run").glob("checkpoint-*.safetensors")) == [
+        "checkpoint-000000900.safetensors",
+        "checkpoint-000001200.safetensors",
+    ]  # the last two are kept
     # Nothing left to do at the same target.
     assert train(_run(tmp_path, steps=1200), TINY, log=lambda s: None).stopped == "already-done"
 
@@ -231,8 +236,12 @@ def test_clear_errors_for_mismatched_or_corrupt_checkpoints(tiny_run, tmp_path):
         train(_run(tmp_path, task="cheetah-run", steps=1200), TINY, log=lambda s: None)
 
     meta_path.write_text(json.dumps(meta))
-    (tmp_path / "run" / meta["tensors_file"]).write_bytes(b"not a safetensors file")
-    with pytest.raises(ValueError, match="corrupt checkpoint"):
+    (tmp_path / "run" / meta["tensors"]).write_bytes(b"not a safetensors file")  # the newest (600) is damaged
+    with pytest.warns(UserWarning, match=r"resuming from the checkpoint at step 300; skipped"):
+        assert load_checkpoint(tmp_path / "run")[0]["step"] == 300
+    for p in (tmp_path / "run").glob("checkpoint-*.safetensors"):
+        p.write_bytes(b"not a safetensors file")
+    with pytest.raises(ValueError, match="no readable checkpoint"):
         train(_run(tmp_path, steps=1200), TINY, log=lambda s: None)
 
     with pytest.raises(ValueError, match="unknown task"):

@@ -195,7 +195,8 @@ def test_a_card_drops_the_results_of_acting_fields_its_config_no_longer_has(zoo,
     card = (folder / "README.md").read_text()
     assert 'Printed by `first command`, acting with {"goal_history": 0, "goal_slack": 0' in card
     config = json.loads((folder / "config.json").read_text())
-    (folder / "config.json").write_text(json.dumps({**config, "goal_history": 4}))  # acts differently now
+    config["acting"]["goal_history"] = 4  # acts differently now
+    (folder / "config.json").write_text(json.dumps(config))
     render_card(folder)
     assert "first command" not in (folder / "README.md").read_text()
     assert "Not measured yet" in (folder / "README.md").read_text()
@@ -390,7 +391,8 @@ def test_a_run_begun_before_seeding_says_its_initial_weights_were_not_seeded(zoo
     kw = dict(batch_size=8, lr=1e-3, scale="tiny", episodes=1, run_root=tmp_path / "runs", progress=False)
     out = train_zoo_model("goal-mlp", "cheetah", steps=10, export_root=tmp_path / "a", **kw)
     assert "initial weights: drawn from seed 0" in (out / "README.md").read_text()
-    (tmp_path / "runs" / "goal-mlp-cheetah" / "init.json").unlink()  # as in a run from before commit 0341c83
+    # as in a run saved before runs recorded their initial seed:
+    (tmp_path / "runs" / "goal-mlp-cheetah" / "init.json").unlink()
     out = train_zoo_model("goal-mlp", "cheetah", steps=20, export_root=tmp_path / "b", **kw)
     assert "initial weights: not seeded" in (out / "README.md").read_text()
     assert json.loads((out / "training.json").read_text())["initial_weights_seeded"] is False

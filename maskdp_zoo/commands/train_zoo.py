@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from maskdp_zoo.commands.common import nonnegative_int, parse_device, positive_float, positive_int
+from maskdp_zoo.models.configs import ZOO_STEPS, TrainConfig
 
 
 def step_list(text: str) -> list[int]:
@@ -42,12 +43,14 @@ def add_arguments(p):
         "--steps",
         type=positive_int,
         default=None,
-        help="training steps (default: the zoo's budget for the domain, 80000 for walker and "
-        "40000 for cheetah and quadruped)",
+        help="training steps (default: the zoo's budget for the domain, "
+        + ", ".join(f"{v} for {k}" for k, v in ZOO_STEPS.items())
+        + ")",
     )
-    p.add_argument("--batch-size", type=positive_int, default=64)
-    p.add_argument("--lr", type=positive_float, default=1e-3)
-    p.add_argument("--seed", type=nonnegative_int, default=0)
+    recipe = TrainConfig.zoo("walker")
+    p.add_argument("--batch-size", type=positive_int, default=None, help=f"(default: {recipe.batch_size})")
+    p.add_argument("--lr", type=positive_float, default=None, help=f"Adam learning rate (default: {recipe.lr})")
+    p.add_argument("--seed", type=nonnegative_int, default=None, help=f"(default: {recipe.seed})")
     p.add_argument(
         "--episodes", type=positive_int, default=None, help="near-expert episodes per task if they must be built"
     )
@@ -84,7 +87,7 @@ def run(args) -> int:
     import torch
 
     from maskdp_zoo.commands.common import parse_overrides
-    from maskdp_zoo.zoo.train import ZOO_STEPS, train_zoo_model, zoo_name
+    from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
 
     fields = parse_overrides(args.set)
     if fields and len(args.model) != 1:
@@ -98,15 +101,16 @@ def run(args) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
+    given = {"steps": args.steps, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed}
+    recipe = TrainConfig.zoo(args.domain, **{k: v for k, v in given.items() if v is not None})
     for model_type in args.model:
-        steps = ZOO_STEPS[args.domain] if args.steps is None else args.steps
         out = train_zoo_model(
             model_type,
             args.domain,
-            steps,
-            args.batch_size,
-            args.lr,
-            seed=args.seed,
+            recipe.steps,
+            recipe.batch_size,
+            recipe.lr,
+            seed=recipe.seed,
             scale=args.scale,
             data_root=args.data_root,
             episodes=args.episodes,

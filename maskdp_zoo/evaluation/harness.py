@@ -13,6 +13,7 @@ Scores (per suite seed, then mean ± std over seeds):
 
 from __future__ import annotations
 
+import inspect
 import time
 from typing import Any
 
@@ -35,8 +36,10 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, shape).astype(np.float32)
 
 
-def _step_fn(policy: Any):
+def _step_fn(policy: Any, kind: str):
     if hasattr(policy, "predict"):
+        if "kind" in inspect.signature(policy.predict).parameters:  # a zoo policy: say which env this is
+            return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True, kind=kind)[0]
         return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True)[0]
     if hasattr(policy, "act"):
         return lambda obs, starts: policy.act(obs)
@@ -74,7 +77,7 @@ def run_suite(
         policy.check_env(venv)
     if hasattr(policy, "reset"):
         policy.reset()
-    step = _step_fn(policy)
+    step = _step_fn(policy, kind)
     remaining = np.array([len(o) for o in orders])
     results: dict[int, dict] = {}
     obs, _ = venv.reset(seed=seed)

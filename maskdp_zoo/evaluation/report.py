@@ -98,7 +98,7 @@ def comparison(results: list[dict]) -> str:
 
 
 def targets(results: list[dict]) -> str:
-    """The zoo's targets (issue #5), checked on these results; an empty string when the
+    """The zoo's targets, checked on these results; an empty string when the
     results lack the methods a target compares."""
     lines = []
     by = {(r["kind"], r["task"], r["method"], r.get("horizon")): r["summary"] for r in results}

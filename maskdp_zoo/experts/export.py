@@ -3,7 +3,6 @@ actor (fp32 weights + config.json), fp16 snapshots, the model card, and re-measu
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 from typing import Callable
@@ -16,7 +15,7 @@ from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE, MODEL_TYPE, WEIGHTS_FILE, ExpertActor
 from maskdp_zoo.experts.targets import TARGETS
 from maskdp_zoo.experts.td3 import Actor
-from maskdp_zoo.fileio import atomic_write, atomic_write_text
+from maskdp_zoo.fileio import atomic_write, atomic_write_text, read_csv
 from maskdp_zoo.hub import write_manifest
 
 FINAL_SEED = 0  # seeds 0..episodes-1 of the final measurement (the card's command)
@@ -30,26 +29,10 @@ def _atomic_save_tensors(tensors: dict[str, torch.Tensor], path: Path, metadata:
     atomic_write(path, lambda tmp: save_file({k: v.contiguous() for k, v in tensors.items()}, tmp, metadata=metadata))
 
 
-def _append_csv(path: Path, columns: list[str], row: dict) -> None:
-    new = not path.exists() or path.stat().st_size == 0
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=columns)
-        if new:
-            w.writeheader()
-        w.writerow({k: row[k] for k in columns})
-
-
-def read_csv(path: Path) -> list[dict]:
-    if not Path(path).exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 # -------------------------------------------------------------------------- evaluation
 
 
-def evaluate(
+def task_returns(
     policy: Callable[[np.ndarray], np.ndarray],
     domain: str,
     task: str,
@@ -240,7 +223,7 @@ def measure_export(
             f"{export_dir}: actor sizes ({expert.obs_dim}, {expert.action_dim}) do not match "
             f"{spec.name} ({spec.obs_dim}, {spec.action_dim})"
         )
-    returns = evaluate(expert.act, c["domain"], c["task"], episodes, seed)
+    returns = task_returns(expert.act, c["domain"], c["task"], episodes, seed)
     c.update(
         eval_mean_return=round(float(returns.mean()), 3),
         eval_std_return=round(float(returns.std()), 3),

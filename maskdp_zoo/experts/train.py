@@ -5,6 +5,7 @@ is its command line.
 Files of a run (`run_dir`, default runs/experts/td3-<domain>-<task>):
 
     checkpoint.json                 scalars: step, episodes, RNG states, config (commit point)
+    checkpoint-<step>.json          the same, for each of the last 2 checkpoints
     checkpoint-<step>.safetensors   tensors: actor, critics, both targets, Adam states, torch RNG
     eval.csv                        step, wall_time_s, mean_return, std_return (appended)
     metrics.csv                     step, wall_time_s, steps_per_s, critic_loss, actor_loss, q_mean
@@ -21,8 +22,9 @@ Files of the export (`export_dir`, default checkpoints/td3-<domain>-<task>; < 1.
 Resuming: the replay buffer is not checkpointed. A resumed run first refills it by
 rolling out the checkpointed policy with exploration noise for `refill_steps` steps
 (not counted toward the step total), then keeps training up to `steps`; logs are appended.
-Checkpoints are atomic (temp file + os.replace; checkpoint.json, written last, names the
-tensor file), and SIGTERM/SIGINT make the loop write a checkpoint before it exits.
+Checkpoints are `fit`'s format (`maskdp_zoo.training.checkpoint`: atomic, fsynced,
+sha256-verified, the last 2 kept, a damaged newest one skipped with a warning), and
+SIGTERM/SIGINT make the loop write a checkpoint before it exits.
 """
 
 from __future__ import annotations
@@ -45,17 +47,16 @@ from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE, WEIGHTS_FILE
 from maskdp_zoo.experts.export import (
     FINAL_SEED,
-    _append_csv,
-    _atomic_save_tensors,
-    evaluate,
     export_actor,
     measure_command,
     measure_export,
     save_snapshot,
+    task_returns,
     write_model_card,
 )
 from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent, TD3Config
-from maskdp_zoo.fileio import atomic_write_text
+from maskdp_zoo.fileio import append_csv, atomic_write_text
+from maskdp_zoo.training.checkpoint import read_training_state, save_state
 
 CHECKPOINT_FORMAT = 1
 EVAL_COLUMNS = ["step", "wall_time_s", "mean_return", "std_return"]
@@ -111,56 +112,25 @@ def default_snapshots(steps: int, eval_every: int) -> list[int]:
 # -------------------------------------------------------------------------- checkpoints
 
 
-def _tensor_file_of(run_dir: Path) -> Path | None:
-    meta = run_dir / "checkpoint.json"
-    if not meta.exists():
-        return None
-    return run_dir / json.loads(meta.read_text())["tensors_file"]
-
-
-def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict) -> None:
-    """Write checkpoint-<step>.safetensors, then checkpoint.json naming it (the commit
-    point), then delete the previous tensor file."""
-    old = None
-    try:
-        old = _tensor_file_of(run_dir)
-    except (json.JSONDecodeError, KeyError):
-        pass
-    name = f"checkpoint-{int(scalars['step']):010d}.safetensors"
-    _atomic_save_tensors(
-        agent.state_tensors(), run_dir / name, metadata={"format": str(CHECKPOINT_FORMAT), "step": str(scalars["step"])}
-    )
-    meta = {"format": CHECKPOINT_FORMAT, "tensors_file": name, **scalars, **agent.state_scalars()}
-    atomic_write_text(run_dir / "checkpoint.json", json.dumps(meta, indent=1) + "\n")
-    if old is not None and old.name != name and old.exists():
-        old.unlink()
+def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict, keep: int = 2) -> None:
+    """The run's state at `scalars["step"]`, in the checkpoint format `fit` uses (see
+    `maskdp_zoo.training.checkpoint`): the last `keep` are kept, each sha256-verified."""
+    meta = {"format": CHECKPOINT_FORMAT, **scalars, **agent.state_scalars()}
+    save_state(run_dir, int(scalars["step"]), agent.state_tensors(), meta, keep=keep)
 
 
 def load_checkpoint(run_dir: Path) -> tuple[dict, dict[str, torch.Tensor]] | None:
-    """(scalars, tensors) of the run's checkpoint, None if it has none; ValueError if it is
-    unreadable or inconsistent."""
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
-    meta_path = run_dir / "checkpoint.json"
-    if not meta_path.exists():
+    """(scalars, tensors) of the run's newest readable checkpoint, None if it has none;
+    ValueError if every one is unreadable or inconsistent."""
+    found = read_training_state(run_dir)
+    if found is None:
         return None
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"corrupt checkpoint {meta_path}: not valid JSON ({err})") from err
-    for key in ("format", "tensors_file", "step", "domain", "task", "obs_dim", "action_dim", "td3"):
+    tensors, meta = found
+    for key in ("format", "step", "domain", "task", "obs_dim", "action_dim", "td3"):
         if key not in meta:
-            raise ValueError(f"corrupt checkpoint {meta_path}: no {key!r}")
+            raise ValueError(f"checkpoint in {run_dir} is not a TD3 run's: no {key!r}")
     if meta["format"] != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint {meta_path} has format {meta['format']}; this code reads {CHECKPOINT_FORMAT}")
-    tpath = run_dir / meta["tensors_file"]
-    if not tpath.exists():
-        raise ValueError(f"corrupt checkpoint: {meta_path} names {tpath.name}, which does not exist")
-    try:
-        tensors = load_file(str(tpath))
-    except (SafetensorError, OSError) as err:
-        raise ValueError(f"corrupt checkpoint {tpath}: {err}") from err
+        raise ValueError(f"checkpoint in {run_dir} has format {meta['format']}; this code reads {CHECKPOINT_FORMAT}")
     return meta, tensors
 
 
@@ -471,9 +441,8 @@ def train(
                 now = time.time()
                 sps = (step - window_step) / max(now - window_t, 1e-9)
                 window_t, window_step = now, step
-                _append_csv(
+                append_csv(
                     run_dir / "metrics.csv",
-                    METRIC_COLUMNS,
                     {
                         "step": step,
                         "wall_time_s": round(wall(), 1),
@@ -488,6 +457,7 @@ def train(
                             else {"critic_loss": "", "actor_loss": "", "q_mean": ""}
                         ),
                     },
+                    METRIC_COLUMNS,
                 )
                 if bar is not None:
                     bar.set_postfix(
@@ -497,20 +467,20 @@ def train(
 
             evaluated = None
             if step % run.eval_every == 0 or step == run.steps:
-                r = evaluate(
+                r = task_returns(
                     agent.act, run.domain, run.task, cfg.eval_episodes, EVAL_SEED, cfg.episode_steps, env=eval_env
                 )
                 last_eval = (float(r.mean()), float(r.std()))
                 evaluated = last_eval[0]
-                _append_csv(
+                append_csv(
                     run_dir / "eval.csv",
-                    EVAL_COLUMNS,
                     {
                         "step": step,
                         "wall_time_s": round(wall(), 1),
                         "mean_return": round(last_eval[0], 3),
                         "std_return": round(last_eval[1], 3),
                     },
+                    EVAL_COLUMNS,
                 )
                 if step in snap_set:
                     snapshots = [s for s in snapshots if s["step"] != step]
@@ -537,7 +507,9 @@ def train(
 
             if evaluated is not None and run.stop_at_return is not None and evaluated >= run.stop_at_return:
                 # Confirm with the final protocol on this actor before stopping.
-                r = evaluate(agent.act, run.domain, run.task, cfg.final_eval_episodes, FINAL_SEED, 1000, env=eval_env)
+                r = task_returns(
+                    agent.act, run.domain, run.task, cfg.final_eval_episodes, FINAL_SEED, 1000, env=eval_env
+                )
                 log(
                     f"step {step}: eval {evaluated:.1f} >= --stop-at-return {run.stop_at_return}; "
                     f"confirmation over {cfg.final_eval_episodes} x 1000 steps: {r.mean():.1f} ± {r.std():.1f}"

@@ -3,7 +3,7 @@
 `preset(model_type, name)` gives the two named scales:
 - ``"zoo"``: sized for 2 CPU cores: width 64, 3 attention layers, 150-210k parameters per
   model; 40k steps at batch 64 take 60-120 min on one core (MaskDP and GPT slowest,
-  Goal-MLP minutes), and the zoo trains 40k or 80k per domain (`zoo.train.ZOO_STEPS`);
+  Goal-MLP minutes); `TrainConfig.zoo(domain)` is the zoo's recipe (40k or 80k steps);
 - ``"paper"``: the NeurIPS 2022 sizes (width 256, context 64, 3+2 / 5 layers, 4 heads),
   with `TrainConfig` batch 384 and 400k steps, for people with GPUs.
 """
@@ -17,9 +17,52 @@ from dataclasses import dataclass
 MASK_RATIOS = (0.15, 0.35, 0.55, 0.75, 0.95)
 
 
+MODES = ("closed-loop", "open-loop")
+LONG_QUERIES = ("interpolate", "window")
+QUERY_WINDOWS = ("plan", "context")
+LOSSES = ("total", "masked")
+
+
+@dataclass
+class ActingConfig:
+    """How a trained model acts. Changing these needs no retraining, so they can be set at load:
+    `MaskDP.from_pretrained(name, mode="open-loop", goal_slack=0)`."""
+
+    mode: str = "closed-loop"
+    """MaskDP: "closed-loop" re-plans every step; "open-loop" executes the plan and re-plans once
+    it runs out."""
+    goal_slack: int = 0
+    """Goal reaching: plan to reach the goal this many steps before its deadline."""
+    multigoal_slack: int = 0
+    """Multi-goal: each goal is due this many steps before its deadline; once that step has passed,
+    the policy moves on to the next goal."""
+    long_queries: str = "interpolate"
+    """MaskDP, multi-goal plans longer than the context: "interpolate" the position table (the
+    paper), or "window": keep only the goals inside the context."""
+    query_window: str = "plan"
+    """MaskDP, goal queries: span the plan (the paper), or "context": fill the trained window, the
+    steps past the last goal masked, as in pretraining."""
+    goal_history: int = 0
+    """MaskDP, goal and multi-goal: also show the episode's last this-many observed (state,
+    action) pairs before the current state."""
+
+    def __post_init__(self):
+        _check_fields("acting", self)
+        for name, allowed in (("mode", MODES), ("long_queries", LONG_QUERIES), ("query_window", QUERY_WINDOWS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}; got {getattr(self, name)!r}")
+        for name in ("goal_slack", "multigoal_slack", "goal_history"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} counts steps and must be >= 0; got {getattr(self, name)}")
+
+
+ACTING_FIELDS = tuple(f.name for f in dataclasses.fields(ActingConfig))
+
+
 @dataclass
 class ModelConfig:
-    """Fields every model has. `domain`, `obs_dim`, `action_dim` come from the data."""
+    """What every model has: its data's dimensions, its sizes, and how it acts (`acting`).
+    `domain`, `obs_dim` and `action_dim` come from the data (0 / "" until it is known)."""
 
     model_type: str = ""
     domain: str = ""
@@ -28,12 +71,34 @@ class ModelConfig:
     context: int = 32  # trained window length T, in steps
     width: int = 128
     heads: int = 4
-    goal_slack: int = 0  # acting: plan to reach a goal this many steps before its deadline
-    multigoal_slack: int = 0  # acting, multi-goal: each goal is due this many steps before its deadline;
-    # once that step has passed, the policy moves on to the next goal
+    acting: ActingConfig = dataclasses.field(default_factory=ActingConfig)
+
+    def __post_init__(self):
+        if isinstance(self.acting, dict):
+            self.acting = ActingConfig(**self.acting)
+        _check_fields(self.model_type, self)
+        for name in ("obs_dim", "action_dim"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0 (0: not known yet); got {getattr(self, name)}")
+        depths = tuple(f.name for f in dataclasses.fields(self) if f.name.endswith("depth"))
+        for name in ("context", "width", "heads") + depths:
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.width % self.heads:
+            raise ValueError(f"width {self.width} must be a multiple of heads {self.heads}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def replace_acting(self, **fields) -> "ModelConfig":
+        """A copy acting differently; only `ACTING_FIELDS` can change (the weights fix the rest)."""
+        unknown = sorted(set(fields) - set(ACTING_FIELDS))
+        if unknown:
+            raise ValueError(
+                f"{unknown} are not acting fields; only these can be set on a trained "
+                f"{self.model_type}: {list(ACTING_FIELDS)}"
+            )
+        return dataclasses.replace(self, acting=dataclasses.replace(self.acting, **fields))
 
     @classmethod
     def from_dict(cls, data: dict, require_all: bool = False) -> "ModelConfig":
@@ -49,42 +114,58 @@ class ModelConfig:
                 f"config is for model_type {data.get('model_type')!r}; expected {want!r} "
                 f"(use maskdp_zoo.from_pretrained to pick the class from the config)"
             )
-        unknown = sorted(set(data) - set(cls.__dataclass_fields__))
-        if unknown:
+        legacy = sorted(set(data) & (set(ACTING_FIELDS) | set(REMOVED_FIELDS)))
+        if legacy:
             raise ValueError(
-                f"config has unknown field(s) {unknown} for {want}; known: {sorted(cls.__dataclass_fields__)}"
+                f"config has field(s) {legacy} at its top level: it was saved by an older maskdp-zoo. "
+                "maskdp_zoo.hub.upgrade_checkpoint(<dir>) rewrites it (acting fields go under 'acting')"
             )
-        missing = sorted(set(cls.__dataclass_fields__) - set(data))
-        if require_all and missing:
+        _check_keys(want, data, cls.__dataclass_fields__, require_all)
+        acting = data.get("acting", {})
+        if not isinstance(acting, dict):
+            raise ValueError(f"config field 'acting' of {want} must be a JSON object; got {acting!r}")
+        _check_keys(f"{want} acting", acting, ActingConfig.__dataclass_fields__, require_all)
+        data["acting"] = ActingConfig(**acting)
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+def _check_keys(what: str, data: dict, known, require_all: bool) -> None:
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ValueError(f"config has unknown field(s) {unknown} for {what}; known: {sorted(known)}")
+    missing = sorted(set(known) - set(data))
+    if require_all and missing:
+        raise ValueError(f"config lacks field(s) {missing} for {what}; a checkpoint records every field")
+
+
+def _check_fields(what: str, config) -> None:
+    """Each field's value has its annotated type (JSON has no tuples: lists count as tuples)."""
+    hints = typing.get_type_hints(type(config))
+    for f in dataclasses.fields(config):
+        value, hint = getattr(config, f.name), hints[f.name]
+        ok = {
+            int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+            float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+            bool: lambda v: isinstance(v, bool),
+            str: lambda v: isinstance(v, str),
+            tuple: lambda v: isinstance(v, tuple),
+        }.get(hint)
+        if ok is not None and not ok(value):
             raise ValueError(
-                f"config lacks field(s) {missing} for {want}. A checkpoint saved before a field existed "
-                "is upgraded explicitly: maskdp_zoo.hub.upgrade_checkpoint(<dir>) writes the values it "
-                f"acted with then ({ {k: LEGACY_VALUES.get(k, '?') for k in missing} })"
+                f"config field {f.name!r} of {what} must be {hint.__name__}; got {value!r} ({type(value).__name__})"
             )
-        hints = typing.get_type_hints(cls)
-        for k, v in list(data.items()):
-            if isinstance(v, list):
-                v = data[k] = tuple(v)
-            _check_type(want, k, v, hints[k])
-        return cls(**data)
 
 
-# What a checkpoint that predates a field acted or trained with (its default when it was added).
-LEGACY_VALUES = {"query_rows": 0.0}
-
-
-def _check_type(model_type: str, name: str, value, hint) -> None:
-    ok = {
-        int: lambda v: isinstance(v, int) and not isinstance(v, bool),
-        float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
-        bool: lambda v: isinstance(v, bool),
-        str: lambda v: isinstance(v, str),
-        tuple: lambda v: isinstance(v, tuple),
-    }.get(hint)
-    if ok is not None and not ok(value):
-        raise ValueError(
-            f"config field {name!r} of {model_type} must be {hint.__name__}; got {value!r} ({type(value).__name__})"
-        )
+# Fields older checkpoints have that this version dropped, with the only value it still
+# supports: a checkpoint that used another value cannot be loaded faithfully.
+REMOVED_FIELDS = {
+    "ratio_per_sample": False,
+    "mask_jointly": False,
+    "pos_scale": 0.5,
+    "position_encoding": "tokens",
+    "action_free_rows": 0.0,
+    "query_rows": 0.0,
+}
 
 
 @dataclass
@@ -92,21 +173,17 @@ class MaskDPConfig(ModelConfig):
     model_type: str = "maskdp"
     encoder_depth: int = 2
     decoder_depth: int = 1
-    mask_ratios: tuple = MASK_RATIOS
-    ratio_per_sample: bool = False  # one mask ratio per row instead of per batch
-    mask_jointly: bool = False  # mask all 2T tokens as one set (official code) instead of s and a apart
-    pos_scale: float = 0.5  # the official code halves the sin-cos table
-    position_encoding: str = "tokens"  # sin-cos over the 2T tokens (paper), or "timesteps" (s_t, a_t share one)
-    loss: str = "total"  # MSE over every token (paper), or "masked": over the masked tokens only
-    action_free_rows: float = 0.0  # probability that a row also masks all its actions, as goal queries do
-    query_rows: float = 0.0  # probability that a row is masked like an acting query instead (a shown
-    # history, the current state, 0-2 goals); 0 = random masking only (paper)
-    mode: str = "closed-loop"  # acting: "closed-loop" re-plans every step, "open-loop" executes the plan
-    long_queries: str = "interpolate"  # acting: multi-goal plans beyond the context: "interpolate" or "window"
-    query_window: str = "plan"  # acting: a goal query spans the plan (paper) or, "context", the trained
-    # window with the steps past the last goal masked, as in pretraining
-    goal_history: int = 0  # acting, goal and multi-goal: also show the last this-many observed
-    # (state, action) pairs of the episode before the current state
+    mask_ratios: tuple = MASK_RATIOS  # one is drawn per batch; states and actions are masked apart
+    loss: str = "total"  # MSE over every token (the paper), or "masked": over the masked tokens only
+
+    def __post_init__(self):
+        if isinstance(self.mask_ratios, list):
+            self.mask_ratios = tuple(self.mask_ratios)
+        super().__post_init__()
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss must be one of {list(LOSSES)}; got {self.loss!r}")
+        if not self.mask_ratios or not all(0.0 <= float(r) < 1.0 for r in self.mask_ratios):
+            raise ValueError(f"mask_ratios must be fractions in [0, 1); got {self.mask_ratios}")
 
 
 @dataclass
@@ -128,9 +205,6 @@ class GPTConfig(ModelConfig):
     depth: int = 3
 
 
-# Fields that only shape acting: changing them needs no retraining.
-ACTING_FIELDS = ("mode", "goal_slack", "multigoal_slack", "long_queries", "query_window", "goal_history")
-
 CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
 
@@ -138,16 +212,16 @@ _PRESETS = {
     # Acting: goal_slack=3: the suites give every method the data's gap + 3 steps; MaskDP plans to
     # the gap itself, as the official code does, and keeps the 3 steps as margin (same budget for
     # all). query_window="context": a goal query fills the trained window, as every pretraining
-    # window does, instead of a shorter sequence the model never saw (README: "Acting choices").
+    # window does, instead of a shorter sequence the model never saw (docs/experiments.md, "Acting choices").
     # multigoal_slack=5, for every goal-conditioned model: the multi-goal suites set each deadline
     # 5 steps after the goal's own step, so each goal is pursued until its own step and then the
     # next one (same rule, same budget for all). long_queries="window": at context 32 a 5-goal
     # plan (60 steps) does not fit, and the goals inside the window beat interpolated positions.
     # goal_history=16: a goal query also shows the episode's last 16 (state, action) pairs, as
-    # Goal-GPT reads its history; it helps 11 of 14 reaching cells (README: "Acting choices").
+    # Goal-GPT reads its history; it helps 11 of 14 reaching cells (docs/experiments.md, "Acting choices").
     # loss="masked" (zoo only; the paper preset keeps the paper's "total"): the official code's
     # other loss, over the masked tokens only; at the zoo's scale it trains a better MaskDP in
-    # every domain (README: "Known gap").
+    # every domain (docs/experiments.md, "Known gap").
     "zoo": {
         "maskdp": dict(
             width=64,
@@ -192,12 +266,20 @@ _PRESETS = {
 
 
 def preset(model_type: str, name: str = "zoo", **fields) -> ModelConfig:
-    """A config of the named scale ("zoo", "paper", "tiny"), with `fields` overriding."""
+    """A config of the named scale ("zoo", "paper", "tiny"), with `fields` overriding; acting
+    fields (`ACTING_FIELDS`) may be given flat, e.g. `preset("maskdp", "tiny", goal_history=4)`."""
     if model_type not in CONFIG_CLASSES:
         raise ValueError(f"unknown model_type {model_type!r}; expected one of {sorted(CONFIG_CLASSES)}")
     if name not in _PRESETS:
         raise ValueError(f"unknown preset {name!r}; expected one of {sorted(_PRESETS)}")
-    return CONFIG_CLASSES[model_type](**{**_PRESETS[name][model_type], **fields})
+    merged = {**_PRESETS[name][model_type], **fields}
+    acting = dataclasses.asdict(merged.pop("acting", ActingConfig()))
+    acting.update({k: merged.pop(k) for k in ACTING_FIELDS if k in merged})
+    cls = CONFIG_CLASSES[model_type]
+    unknown = sorted(set(merged) - set(cls.__dataclass_fields__))
+    if unknown:
+        raise ValueError(f"unknown field(s) {unknown} for {model_type}; known: {sorted(cls.__dataclass_fields__)}")
+    return cls(**merged, acting=ActingConfig(**acting))
 
 
 @dataclass
@@ -218,14 +300,31 @@ class TrainConfig:
     def paper(cls, **fields) -> "TrainConfig":
         return cls(**{"steps": 400_000, "batch_size": 384, "lr": 1e-4, **fields})
 
+    @classmethod
+    def zoo(cls, domain: str, **fields) -> "TrainConfig":
+        """The bundled zoo's recipe for `domain` (with the "zoo" preset): `ZOO_STEPS[domain]`
+        steps at batch 64, Adam lr 1e-3, seed 0, the same for every model of the domain.
+        `maskdp-zoo train-zoo` and scripts/train_zoo.sh take their defaults from here."""
+        if domain not in ZOO_STEPS:
+            raise ValueError(f"no zoo recipe for domain {domain!r}; expected one of {sorted(ZOO_STEPS)}")
+        return cls(**{"steps": ZOO_STEPS[domain], "batch_size": 64, "lr": 1e-3, "seed": 0, **fields})
+
+
+# The zoo's training budget per domain. Walker was continued to 80k steps to work on its
+# single-goal near misses (learning curves in docs/experiments.md); cheetah and quadruped
+# are at 40k.
+ZOO_STEPS = {"walker": 80_000, "cheetah": 40_000, "quadruped": 40_000}
+
 
 __all__ = [
+    "ActingConfig",
     "ModelConfig",
     "MaskDPConfig",
     "GoalMLPConfig",
     "GoalGPTConfig",
     "GPTConfig",
     "TrainConfig",
+    "ZOO_STEPS",
     "preset",
     "CONFIG_CLASSES",
     "MASK_RATIOS",

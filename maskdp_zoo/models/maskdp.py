@@ -20,6 +20,8 @@ from torch import nn
 from maskdp_zoo.models.configs import MaskDPConfig
 from maskdp_zoo.models.layers import Transformer, head, init_weights, interleave, positions, sincos_table, split
 
+POS_SCALE = 0.5  # the official code halves the sin-cos table
+
 
 class MaskDPModel(nn.Module):
     def __init__(self, cfg: MaskDPConfig):
@@ -28,15 +30,7 @@ class MaskDPModel(nn.Module):
         W = cfg.width
         self.state_embed = nn.Linear(cfg.obs_dim, W)
         self.action_embed = nn.Linear(cfg.action_dim, W)
-        for name in ("action_free_rows", "query_rows"):
-            if not 0.0 <= getattr(cfg, name) <= 1.0:
-                raise ValueError(f"{name} is a probability in [0, 1]; got {getattr(cfg, name)}")
-        if cfg.loss not in ("total", "masked"):
-            raise ValueError(f"loss must be 'total' or 'masked'; got {cfg.loss!r}")
-        if cfg.position_encoding not in ("tokens", "timesteps"):
-            raise ValueError(f"position_encoding must be 'tokens' or 'timesteps'; got {cfg.position_encoding!r}")
-        rows = 2 * cfg.context if cfg.position_encoding == "tokens" else cfg.context
-        self.register_buffer("pos_table", sincos_table(rows, W) * cfg.pos_scale, persistent=False)
+        self.register_buffer("pos_table", sincos_table(2 * cfg.context, W) * POS_SCALE, persistent=False)
         self.encoder = Transformer(W, cfg.encoder_depth, cfg.heads)
         self.mask_token = nn.Parameter(torch.zeros(1, 1, W))
         self.decoder_state_proj = nn.Linear(W, W)
@@ -51,53 +45,15 @@ class MaskDPModel(nn.Module):
     def random_masking(self, batch_size: int, T: int, rng: np.random.Generator) -> torch.Tensor:
         """Which tokens stay visible: [B, 2T] bool, True = visible.
 
-        A mask ratio drawn from `mask_ratios`, one per batch (the official code) or one per
-        row (`ratio_per_sample`); states and actions are masked independently (as the paper's
-        text says), each keeping round(T * (1 - ratio)) >= 1. With `action_free_rows` > 0,
-        that fraction of rows also hides all its actions, the pattern of a goal query. With
-        `query_rows` > 0, that fraction of rows is masked the way acting queries are instead.
+        One mask ratio is drawn from `mask_ratios` for the batch (as the official code does);
+        states and actions are masked independently (as the paper's text says), each keeping a
+        random round(T * (1 - ratio)) >= 1 of its T tokens in every row.
         """
-        size = batch_size if self.cfg.ratio_per_sample else 1
-        ratios = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=size)
-        if self.cfg.mask_jointly:  # one random subset of all 2T tokens (may keep no action at all)
-            n_keep = np.maximum(1, np.round(2 * T * (1.0 - ratios)).astype(np.int64))[:, None]
-            visible = torch.from_numpy(np.argsort(rng.random((batch_size, 2 * T)), axis=1) < n_keep)
-            return self._query_rows(self._drop_actions(visible, rng), rng)
-        n_keep = np.maximum(1, np.round(T * (1.0 - ratios)).astype(np.int64))[:, None]  # [B or 1, 1]
+        ratio = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=1)[0]
+        n_keep = max(1, int(np.round(T * (1.0 - ratio))))
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
-        visible = self._drop_actions(
-            interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0], rng
-        )
-        return self._query_rows(visible, rng)
-
-    def _query_rows(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
-        """With probability `query_rows`, a row takes the layout of an acting query: the first h
-        (state, action) pairs (h uniform in 0 .. T-2), the state at step h, and 0, 1 or 2 later
-        states (goals) visible; every other token masked. h = 0 with one goal is the paper's
-        single-goal query, two goals a multi-goal one, no goal a prompt."""
-        p = float(self.cfg.query_rows)
-        if p <= 0.0:
-            return visible
-        B, T = visible.shape[0], visible.shape[1] // 2
-        for r in np.flatnonzero(rng.random(B) < p):
-            h = int(rng.integers(0, T - 1))
-            goals = rng.choice(np.arange(h + 1, T), size=min(int(rng.integers(0, 3)), T - 1 - h), replace=False)
-            row = torch.zeros(2 * T, dtype=torch.bool)
-            row[0 : 2 * h : 2] = row[1 : 2 * h : 2] = True  # the history's states and actions
-            row[2 * h] = True  # the current state
-            row[2 * torch.as_tensor(goals, dtype=torch.long)] = True
-            visible[r] = row
-        return visible
-
-    def _drop_actions(self, visible: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
-        """With probability `action_free_rows`, a row (that keeps a state) also hides every action."""
-        p = float(self.cfg.action_free_rows)
-        if p <= 0.0:
-            return visible
-        rows = torch.from_numpy(rng.random(visible.shape[0]) < p) & visible[:, 0::2].any(1)
-        visible[rows, 1::2] = False
-        return visible
+        return interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0]
 
     # ------------------------------------------------------------------ network
     def embed(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
@@ -106,11 +62,8 @@ class MaskDPModel(nn.Module):
         return tokens + self.positions(tokens.shape[1])
 
     def positions(self, L: int) -> torch.Tensor:
-        """[L, W] positional rows for L interleaved tokens: one per token (the paper), or one
-        per timestep shared by s_t and a_t (`position_encoding="timesteps"`)."""
-        if self.cfg.position_encoding == "tokens":
-            return positions(self.pos_table, L)
-        return positions(self.pos_table, (L + 1) // 2).repeat_interleave(2, dim=0)[:L]
+        """[L, W] positional rows, one per interleaved token (interpolated past 2T)."""
+        return positions(self.pos_table, L)
 
     def forward_encoder(self, tokens: torch.Tensor, visible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode the visible tokens only. tokens [B, L, W], visible [B, L] -> latent [B, K, W], pad [B, K].

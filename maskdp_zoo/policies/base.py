@@ -29,6 +29,7 @@ from torch import nn
 from maskdp_zoo import hub
 from maskdp_zoo.fileio import atomic_write, atomic_write_text
 from maskdp_zoo.models.configs import ACTING_FIELDS, ModelConfig
+from maskdp_zoo.policies.memory import EnvMemory
 
 # The keys each env kind's observation must hold besides "observation", with their shapes per env:
 # D = obs dim, A = action dim, K = goals, C = prompt steps (free, but K must agree across keys).
@@ -56,15 +57,12 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}; got {type(config).__name__}")
         if config.obs_dim < 1 or config.action_dim < 1:
             raise ValueError(f"config needs obs_dim and action_dim (got {config.obs_dim}, {config.action_dim})")
-        for name in ("goal_slack", "multigoal_slack"):
-            if int(getattr(config, name)) < 0:
-                raise ValueError(f"{name} counts steps before a deadline and must be >= 0; got {getattr(config, name)}")
         self.config = config
         self.register_buffer("state_mean", torch.zeros(config.obs_dim))
         self.register_buffer("state_std", torch.ones(config.obs_dim))
         self.save_dtype = torch.float32
         self.model_card = ""
-        self._memory: dict[int, dict] = {}
+        self._memory: dict[int, EnvMemory] = {}
 
     # ------------------------------------------------------------------ normalisation
     def set_normalization(self, stats) -> None:
@@ -101,9 +99,9 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             for i in np.atleast_1d(env_ids):
                 self._memory.pop(int(i), None)
 
-    def _check_obs(self, observation) -> tuple[dict[str, np.ndarray], bool, str]:
+    def _check_obs(self, observation, kind: str | None = None) -> tuple[dict[str, np.ndarray], bool, str]:
         """Validate an env observation; return it as a batch dict, whether it was batched, and the
-        env kind it comes from.
+        env kind it comes from (`kind` where the caller gives it, else `kind_of`).
 
         Every key the policy reads is checked (see `OBS_SCHEMA`): present, numeric, the right
         shape for this checkpoint, one batch size across keys, finite, `time_left >= 0`, prompt
@@ -131,7 +129,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             )
         if not batched:
             obs = {k: v[None] for k, v in obs.items()}
-        kind = self.kind_of(obs)
+        kind = self.kind_of(obs) if kind is None else self._check_kind(kind)
         n = len(obs["observation"])
         sizes = {"D": D, "A": self.config.action_dim}
         for key, trailing in OBS_SCHEMA[kind].items():
@@ -173,20 +171,24 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         return obs, batched, kind
 
     def kind_of(self, obs: dict[str, np.ndarray]) -> str:
-        """The env kind an observation comes from, by the keys the maskdp envs emit."""
-        if "goals" in obs:
-            kind = "multigoal"
-        elif "prompt_observations" in obs:
-            kind = "prompt"
-        elif "desired_goal" in obs:
-            kind = "goal"
-        else:
-            kind = "task"
-        if kind not in self.supported_kinds:
+        """The env kind an observation comes from, where the caller does not say: the kind whose
+        own key it holds ('goals': multigoal, 'prompt_observations': prompt, 'desired_goal'
+        without 'goals': goal, none of them: a plain task env). An observation holding the own
+        keys of two kinds is refused; pass `kind=` to `act` or `predict` to say which."""
+        own = {"multigoal": "goals" in obs, "prompt": "prompt_observations" in obs}
+        own["goal"] = "desired_goal" in obs and not own["multigoal"]
+        found = [k for k, present in own.items() if present]
+        if len(found) > 1:
             raise ValueError(
-                f"{type(self).__name__} acts in {list(self.supported_kinds)} envs; this observation "
-                f"(keys {sorted(obs)}) is from a {kind} env"
+                f"this observation (keys {sorted(obs)}) holds the keys of {found} envs; pass kind= to say which"
             )
+        return self._check_kind(found[0] if found else "task")
+
+    def _check_kind(self, kind: str) -> str:
+        if kind not in OBS_SCHEMA:
+            raise ValueError(f"unknown env kind {kind!r}; expected one of {list(OBS_SCHEMA)}")
+        if kind not in self.supported_kinds:
+            raise ValueError(f"{type(self).__name__} acts in {list(self.supported_kinds)} envs, not in a {kind} env")
         return kind
 
     def pursued_goal(self, time_left: np.ndarray) -> int:
@@ -197,12 +199,12 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         passed (the last one is chased to its deadline). With slack 0 this is the env's
         `desired_goal`."""
         tl = np.asarray(time_left)
-        ahead = np.flatnonzero(tl - self.config.multigoal_slack >= 1)
+        ahead = np.flatnonzero(tl - self.config.acting.multigoal_slack >= 1)
         open_ = np.flatnonzero(tl >= 1)
         return int(ahead[0] if ahead.size else open_[0] if open_.size else len(tl) - 1)
 
-    def _memory_of(self, i: int, time_left: float | None) -> dict:
-        """Per-env memory. An env the caller marks as starting an episode (`predict`'s
+    def _memory_of(self, i: int, time_left: float | None) -> EnvMemory:
+        """Env i's memory. An env the caller marks as starting an episode (`predict`'s
         `episode_start`, or `reset(env_ids)`) always starts afresh. Besides, a step continues an
         episode only if its time budget is exactly one less than at the env's previous call: any
         other budget (a new episode of any length, a skipped step) starts a new episode. This
@@ -210,18 +212,20 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         observation, and Gymnasium's next-step autoreset, where the step after `done` is a
         no-op whose observation is the old episode's last)."""
         mem = self._memory.get(i)
-        if mem is not None and time_left is not None and time_left != mem.get("time_left", np.inf) - 1:
+        if mem is not None and time_left is not None and mem.time_left is not None and time_left != mem.time_left - 1:
             mem = None
         if mem is None:
-            mem = self._memory[i] = {}
+            mem = self._memory[i] = EnvMemory()
         if time_left is not None:
-            mem["time_left"] = time_left
+            mem.time_left = time_left
         return mem
 
     @torch.no_grad()
-    def act(self, observation) -> np.ndarray:
-        """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]."""
-        obs, batched, kind = self._check_obs(observation)
+    def act(self, observation, kind: str | None = None) -> np.ndarray:
+        """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]. `kind`
+        ("goal", "multigoal", "prompt") names the env the observation comes from; without it,
+        the observation's keys tell (see `kind_of`)."""
+        obs, batched, kind = self._check_obs(observation, kind)
         was_training = self.training
         self.eval()
         try:
@@ -239,12 +243,12 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
     def _act_batch(self, obs: dict[str, np.ndarray], kind: str) -> np.ndarray:
         raise NotImplementedError
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True, kind=None):
         """SB3-style: returns (action, state). `episode_start` (one bool per env: [N] for a batch,
         a bool or [1] for one observation) says which envs began an episode and clears their
-        memory (see `_memory_of` for the rest)."""
+        memory (see `_memory_of` for the rest). `kind` as in `act`."""
         if episode_start is None:
-            return self.act(observation), state
+            return self.act(observation, kind), state
         states = observation.get("observation") if isinstance(observation, dict) else None
         n = len(states) if np.ndim(states) == 2 else None
         raw = np.asarray(episode_start)
@@ -259,7 +263,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                 f" for this observation); got {raw.dtype} of shape {raw.shape}"
             )
         self.reset(np.flatnonzero(np.atleast_1d(raw).astype(bool)))
-        return self.act(observation), state
+        return self.act(observation, kind), state
 
     def check_env(self, env) -> None:
         """Raise a clear error if `env` (a maskdp env, possibly wrapped or vectorised) doesn't fit this checkpoint."""
@@ -332,24 +336,23 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
     ):
         if config is None:
             config = hub.read_config(model_id)
-        config = dict(config)
-        unknown = sorted(set(overrides) - set(cls.config_class.__dataclass_fields__))
-        if unknown:
-            raise ValueError(
-                f"unknown override(s) {unknown} for {cls.__name__}; the fields that can be set at "
-                f"load are the acting fields {list(ACTING_FIELDS)}"
-            )
-        fixed = sorted(set(overrides) - set(ACTING_FIELDS))
+        try:
+            config = cls.config_class.from_dict(config, require_all=True)
+        except ValueError as err:
+            raise ValueError(f"{model_id}/{hub.CONFIG_NAME}: {err}") from None
+        fixed = sorted(set(overrides) & set(cls.config_class.__dataclass_fields__))
         if fixed:
             raise ValueError(
                 f"{fixed} are architecture or training fields, fixed by the trained weights; only "
                 f"acting fields can be set at load: {list(ACTING_FIELDS)}"
             )
-        try:
-            config = cls.config_class.from_dict(config, require_all=True)
-        except ValueError as err:
-            raise ValueError(f"{model_id}/{hub.CONFIG_NAME}: {err}") from None
-        policy = cls(cls.config_class.from_dict({**config.to_dict(), **overrides}))
+        unknown = sorted(set(overrides) - set(ACTING_FIELDS))
+        if unknown:
+            raise ValueError(
+                f"unknown override(s) {unknown} for {cls.__name__}; the fields that can be set at "
+                f"load are the acting fields {list(ACTING_FIELDS)}"
+            )
+        policy = cls(config.replace_acting(**overrides))
         path = Path(model_id) / hub.WEIGHTS_NAME
         try:
             state = load_file(str(path), device=map_location)

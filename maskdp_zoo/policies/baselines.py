@@ -86,8 +86,8 @@ class GoalGPT(Policy):
         histories = []
         for i in range(len(obs["observation"])):
             mem = self._memory_of(i, float(obs["time_left"][i].max()))
-            mem["history"] = (mem.get("history", []) + [obs["observation"][i]])[-T:]
-            histories.append(mem["history"])
+            mem.remember(obs["observation"][i], None, keep=T)
+            histories.append(mem.states)
         out = np.zeros((len(histories), self.config.action_dim), np.float32)
         for n in {len(h) for h in histories}:  # batch envs with equally long histories
             idx = [i for i, h in enumerate(histories) if len(h) == n]
@@ -126,10 +126,11 @@ class GPT(Policy):
         rows = []
         for i in range(len(obs["observation"])):
             mem = self._memory_of(i, float(obs["time_left"][i][0]))
-            if "hist_obs" not in mem:
-                mem["hist_obs"], mem["hist_act"] = list(obs["prompt_observations"][i]), list(obs["prompt_actions"][i])
-            states = (mem["hist_obs"] + [obs["observation"][i]])[-T:]
-            acts = (mem["hist_act"] + [np.zeros(A, np.float32)])[-T:]  # the last action is what we predict
+            if not mem.started:  # the episode begins with its prompt
+                mem.states, mem.actions = list(obs["prompt_observations"][i]), list(obs["prompt_actions"][i])
+                mem.started = True
+            states = (mem.states + [obs["observation"][i]])[-T:]
+            acts = (mem.actions + [np.zeros(A, np.float32)])[-T:]  # the last action is what we predict
             rows.append((states, acts))
         out = np.zeros((len(rows), A), np.float32)
         for n in {len(s) for s, _ in rows}:
@@ -138,7 +139,5 @@ class GPT(Policy):
             acts = to_tensor(np.stack([rows[i][1] for i in idx]))
             out[idx] = self.model(states, acts)[0][:, -1].numpy()
         for i in range(len(rows)):
-            mem = self._memory[i]
-            mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i]])[-T:]
-            mem["hist_act"] = (mem["hist_act"] + [out[i]])[-T:]
+            self._memory[i].remember(obs["observation"][i], out[i], keep=T)
         return out

@@ -23,8 +23,8 @@ import torch
 from maskdp_zoo.models.configs import MaskDPConfig
 from maskdp_zoo.models.maskdp import MaskDPModel
 from maskdp_zoo.policies.base import Policy, to_tensor
-
-MODES = ("closed-loop", "open-loop")
+from maskdp_zoo.policies.memory import EnvMemory
+from maskdp_zoo.policies.queries import Query, goal_query, history_room, prompt_query
 
 
 class MaskDP(Policy):
@@ -35,25 +35,15 @@ class MaskDP(Policy):
 
     def __init__(self, config: MaskDPConfig):
         super().__init__(config)
-        if self.config.mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}; got {self.config.mode!r}")
-        if self.config.query_window not in ("plan", "context"):
-            raise ValueError(f"query_window must be 'plan' or 'context'; got {self.config.query_window!r}")
-        if self.config.long_queries not in ("interpolate", "window"):
-            raise ValueError(f"long_queries must be 'interpolate' or 'window'; got {self.config.long_queries!r}")
-        if int(self.config.goal_history) < 0:
-            raise ValueError(f"goal_history counts past steps to show and must be >= 0; got {self.config.goal_history}")
         self.model = MaskDPModel(self.config)
 
     @property
     def mode(self) -> str:
-        return self.config.mode
+        return self.config.acting.mode
 
     @mode.setter
     def mode(self, value: str) -> None:
-        if value not in MODES:
-            raise ValueError(f"mode must be one of {MODES}; got {value!r}")
-        self.config.mode = value
+        self.config = self.config.replace_acting(mode=value)
         self.reset()
 
     # ------------------------------------------------------------------ pretraining
@@ -105,7 +95,7 @@ class MaskDP(Policy):
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
 
-    def _inpaint_queries(self, queries: list[dict]) -> list[np.ndarray]:
+    def _inpaint_queries(self, queries: list[Query]) -> list[np.ndarray]:
         """Run many queries of different lengths; returns each query's action plan [L, A].
 
         Queries within the trained context share one padded batch (padding is kept out of
@@ -114,124 +104,68 @@ class MaskDP(Policy):
         D, A = self.config.obs_dim, self.config.action_dim
         groups: dict[int, list[int]] = {}
         for i, q in enumerate(queries):
-            L = len(q["state_mask"])
-            groups.setdefault(0 if L <= self.config.context else L, []).append(i)
+            groups.setdefault(0 if len(q) <= self.config.context else len(q), []).append(i)
         plans: list[np.ndarray] = [None] * len(queries)  # type: ignore[list-item]
-        for key, idx in groups.items():
-            L = max(len(queries[i]["state_mask"]) for i in idx)
+        for idx in groups.values():
+            L = max(len(queries[i]) for i in idx)
             S, Ac = np.zeros((len(idx), L, D), np.float32), np.zeros((len(idx), L, A), np.float32)
             sm, am = np.zeros((len(idx), L), bool), np.zeros((len(idx), L), bool)
-            lengths = np.zeros(len(idx), np.int64)
+            lengths = np.array([len(queries[i]) for i in idx], np.int64)
             for r, i in enumerate(idx):
-                q = queries[i]
-                n = len(q["state_mask"])
-                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n], lengths[r] = (
-                    q["states"],
-                    q["actions"],
-                    q["state_mask"],
-                    q["action_mask"],
-                    n,
-                )
+                q, n = queries[i], lengths[r]
+                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n] = q.states, q.actions, q.state_mask, q.action_mask
             _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
             for r, i in enumerate(idx):
                 plans[i] = acts[r, : lengths[r]]
         return plans
 
     # ------------------------------------------------------------------ acting
-    def _empty(self, L):
-        D, A = self.config.obs_dim, self.config.action_dim
-        return {
-            "states": np.zeros((L, D), np.float32),
-            "actions": np.zeros((L, A), np.float32),
-            "state_mask": np.zeros(L, bool),
-            "action_mask": np.zeros(L, bool),
-        }
+    def _query(self, kind: str, obs: dict, i: int, mem: EnvMemory) -> Query:
+        """Env i's query now: what it shows (its observation) and what it remembers."""
+        acting, tl = self.config.acting, obs["time_left"][i]
+        if kind == "prompt":
+            if not mem.started:  # the episode begins with its prompt
+                mem.states, mem.actions = list(obs["prompt_observations"][i]), list(obs["prompt_actions"][i])
+                mem.started = True
+            return prompt_query(obs["observation"][i], mem.states, mem.actions, tl[0], context=self.config.context)
+        if kind == "multigoal":  # the pursued goal and every later one
+            k = self.pursued_goal(tl)
+            goals, tl, slack = obs["goals"][i][k:], tl[k:], acting.multigoal_slack
+        else:
+            goals, slack = [obs["desired_goal"][i]], acting.goal_slack
+        n = min(acting.goal_history, history_room(self.config.context, tl))
+        history = tuple(zip(mem.states[-n:], mem.actions[-n:])) if n > 0 else ()
+        return self.goal_query(obs["observation"][i], goals, tl, slack, history)
 
-    def _goal_query(self, state, goals, time_left, slack, history=()):
-        """The episode's last observed (state, action) pairs `history` (if any) at steps 0..h-1,
-        the current state at step h, each goal at h + its step (`slack` steps before its
-        deadline, at least one step after the previous); returns (query, h, step of the last goal)."""
-        h = len(history)
-        steps, last = [], h
-        for t in time_left:
-            p = max(h + int(t) - slack, h + 1, last + 1)
-            steps.append(p)
-            last = p
-        if self.config.long_queries == "window" and steps:  # only the goals inside the context (at least one)
-            inside = [p for p in steps if p < self.config.context] or steps[:1]
-            goals, steps, last = goals[: len(inside)], inside, inside[-1]
-        L = max(last + 1, self.config.context) if self.config.query_window == "context" else last + 1
-        q = self._empty(L)
-        for j, (s, a) in enumerate(history):
-            q["states"][j], q["actions"][j], q["state_mask"][j], q["action_mask"][j] = s, a, True, True
-        q["states"][h], q["state_mask"][h] = state, True
-        for g, p in zip(goals, steps):
-            q["states"][p], q["state_mask"][p] = g, True
-        return q, h, last
-
-    def _goal_history(self, mem, time_left) -> list:
-        """As many of the episode's last (state, action) pairs as `goal_history` asks for and the
-        context leaves room for (the current state and the next goal must still fit)."""
-        room = max(self.config.context - 2 - max(int(min(time_left)), 1), 0) if len(time_left) else 0
-        n = min(self.config.goal_history, room)
-        return mem.get("goal_hist", [])[-n:] if n > 0 else []
-
-    def _prompt_query(self, state, hist_obs, hist_act, time_left):
-        C = len(hist_obs)
-        L = max(C + 2, min(self.config.context, C + 1 + int(time_left)))
-        q = self._empty(L)
-        q["states"][:C], q["actions"][:C] = hist_obs, hist_act
-        q["state_mask"][: C + 1], q["action_mask"][:C] = True, True
-        q["states"][C] = state
-        return q, C
+    def goal_query(self, state, goals, time_left, slack: int, history: tuple = ()) -> Query:
+        """`queries.goal_query` with this policy's context and acting fields."""
+        acting = self.config.acting
+        return goal_query(
+            state,
+            goals,
+            time_left,
+            action_dim=self.config.action_dim,
+            slack=slack,
+            context=self.config.context,
+            long_queries=acting.long_queries,
+            query_window=acting.query_window,
+            history=history,
+        )
 
     def _act_batch(self, obs, kind):
         N = len(obs["observation"])
+        memories = [self._memory_of(i, float(obs["time_left"][i].max())) for i in range(N)]
+        due = [i for i in range(N) if self.mode == "closed-loop" or not memories[i].plan]  # need a new plan
+        queries = [self._query(kind, obs, i, memories[i]) for i in due]
+        for i, q, plan in zip(due, queries, self._inpaint_queries(queries)):
+            memories[i].plan = list(plan[q.first : max(q.end, q.first + 1)])
         actions = np.zeros((N, self.config.action_dim), np.float32)
-        queries, owners = [], []
-        for i in range(N):
-            tl = obs["time_left"][i]
-            mem = self._memory_of(i, float(tl.max()) if tl.size else None)
-            if self.mode == "open-loop" and mem.get("queue"):
-                continue
-            if kind == "prompt":
-                if "hist_obs" not in mem:
-                    mem["hist_obs"] = list(obs["prompt_observations"][i])
-                    mem["hist_act"] = list(obs["prompt_actions"][i])
-                q, first = self._prompt_query(obs["observation"][i], mem["hist_obs"], mem["hist_act"], tl[0])
-            elif kind == "multigoal":  # the pursued goal and every later one
-                k = self.pursued_goal(tl)
-                q, first, end = self._goal_query(
-                    obs["observation"][i],
-                    obs["goals"][i][k:],
-                    tl[k:],
-                    self.config.multigoal_slack,
-                    self._goal_history(mem, tl[k:]),
-                )
-            else:
-                q, first, end = self._goal_query(
-                    obs["observation"][i],
-                    [obs["desired_goal"][i]],
-                    tl,
-                    self.config.goal_slack,
-                    self._goal_history(mem, tl),
-                )
-            if kind == "prompt":
-                end = len(q["state_mask"])
-            queries.append(q)
-            owners.append((i, first, end))
-        for (i, first, end), plan in zip(owners, self._inpaint_queries(queries)):
-            self._memory[i]["queue"] = list(plan[first : max(end, first + 1)])
-        for i in range(N):
-            mem = self._memory[i]
-            actions[i] = mem["queue"].pop(0)
+        for i, mem in enumerate(memories):
+            actions[i] = mem.plan.pop(0)
             if self.mode == "closed-loop":
-                mem["queue"] = []
-            if kind != "prompt" and self.config.goal_history > 0:  # what was just done, for later queries
-                mem["goal_hist"] = (mem.get("goal_hist", []) + [(obs["observation"][i].copy(), actions[i].copy())])[
-                    -self.config.goal_history :
-                ]
+                mem.plan = []
             if kind == "prompt":  # slide the prompt window over what was just done
-                mem["hist_obs"] = (mem["hist_obs"] + [obs["observation"][i].copy()])[1:]
-                mem["hist_act"] = (mem["hist_act"] + [actions[i].copy()])[1:]
+                mem.remember(obs["observation"][i], actions[i], keep=len(mem.states))
+            elif self.config.acting.goal_history > 0:  # what was just done, for later queries
+                mem.remember(obs["observation"][i], actions[i], keep=self.config.acting.goal_history)
         return actions

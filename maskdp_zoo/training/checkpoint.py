@@ -1,12 +1,15 @@
-"""Training-state checkpoints: safetensors for tensors, JSON for everything else. No pickle.
+"""Training-state checkpoints, of `fit` and of the TD3 expert trainer alike: safetensors for
+tensors, JSON for everything else. No pickle.
 
-A checkpoint at step N in `run_dir` is two files:
+A checkpoint at step N in `run_dir` is two files (`save_state`):
 
-- ``checkpoint-<N>.safetensors``: model weights and buffers (``model.<name>``), the
-  optimizer's per-parameter state (``optim.<param name>.exp_avg`` / ``exp_avg_sq`` / ``step``)
-  and the torch RNG states as uint8 tensors (``rng.torch``, ``rng.cuda.<i>``);
-- ``checkpoint-<N>.json``: the step, the numpy bit-generator state, the loss log, the training
-  arguments, the name of the tensors file and its sha256.
+- ``checkpoint-<N>.safetensors``: the tensors. For `fit`: model weights and buffers
+  (``model.<name>``), the optimizer's per-parameter state (``optim.<param name>.exp_avg`` /
+  ``exp_avg_sq`` / ``step``) and the torch RNG states as uint8 tensors (``rng.torch``,
+  ``rng.cuda.<i>``). For TD3: its agent's networks, targets and Adam states;
+- ``checkpoint-<N>.json``: the step, the name of the tensors file and its sha256, and the
+  trainer's scalars (for `fit`: the numpy bit-generator state, the loss log, the training
+  arguments).
 
 ``checkpoint.json`` is a copy of the newest one's JSON. Each file is written atomically (temp
 file, fsync, rename, fsync of the folder), the tensors first and ``checkpoint.json`` last, so a
@@ -47,12 +50,7 @@ def save_training_state(
     extra: dict[str, Any] | None = None,
     keep: int = 2,
 ) -> Path:
-    """Write the full training state at `step`, keep the newest `keep` checkpoints; returns the
-    path of ``checkpoint.json``."""
-    if keep < 1:
-        raise ValueError(f"keep must be >= 1 checkpoint; got {keep}")
-    run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    """Write the full training state of `fit` at `step` (see `save_state`)."""
     tensors = {f"model.{k}": _cpu(v) for k, v in model.state_dict().items()}
     names = {id(p): n for n, p in model.named_parameters()}
     scalars: dict[str, dict[str, Any]] = {}
@@ -66,26 +64,36 @@ def save_training_state(
     if torch.cuda.is_available() and torch.cuda.is_initialized():
         for i, s in enumerate(torch.cuda.get_rng_state_all()):
             tensors[f"rng.cuda.{i}"] = s
-    tensors_name = f"checkpoint-{step:09d}.safetensors"
-    atomic_write(run_dir / tensors_name, lambda p: save_file(tensors, p, metadata={"step": str(step)}))
     groups = [{k: v for k, v in g.items() if k != "params"} for g in optimizer.state_dict()["param_groups"]]
     meta = {
-        "step": step,
-        "tensors": tensors_name,
-        "tensors_sha256": sha256(run_dir / tensors_name),
         "numpy_rng": rng.bit_generator.state,
         "optimizer": type(optimizer).__name__,
         "param_groups": groups,
         "optim_scalars": scalars,
         **(extra or {}),
     }
+    return save_state(run_dir, step, tensors, meta, keep)
+
+
+def save_state(run_dir, step: int, tensors: dict[str, torch.Tensor], meta: dict[str, Any], keep: int = 2) -> Path:
+    """Write one checkpoint, any trainer's: `tensors` to ``checkpoint-<step>.safetensors``, and
+    `meta` (JSON-able) with the step, that file's name and its sha256 to
+    ``checkpoint-<step>.json`` and ``checkpoint.json``; keep the newest `keep`. Returns the
+    path of ``checkpoint.json``."""
+    if keep < 1:
+        raise ValueError(f"keep must be >= 1 checkpoint; got {keep}")
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tensors_name = f"checkpoint-{step:09d}.safetensors"
+    atomic_write(run_dir / tensors_name, lambda p: save_file(tensors, p, metadata={"step": str(step)}))
+    meta = {"step": step, "tensors": tensors_name, "tensors_sha256": sha256(run_dir / tensors_name), **meta}
     text = json.dumps(meta, indent=1, default=_json_default)
     atomic_write(run_dir / f"checkpoint-{step:09d}.json", lambda p: Path(p).write_text(text))
     atomic_write(run_dir / STATE_NAME, lambda p: Path(p).write_text(text))
     kept = sorted(checkpoint_steps(run_dir), reverse=True)[:keep]
     for old in [*run_dir.glob("checkpoint-*.safetensors"), *run_dir.glob("checkpoint-*.json")]:
         m = re.match(r"checkpoint-(\d+)\.", old.name)
-        if m and int(m.group(1)) not in kept:
+        if m and int(m.group(1)) not in kept and old.name != tensors_name:
             old.unlink(missing_ok=True)
     return run_dir / STATE_NAME
 
@@ -116,7 +124,7 @@ def _read_checkpoint(run_dir: Path, json_path: Path) -> tuple[dict[str, torch.Te
     sha256 (when recorded) and the same step. Raises ValueError saying what is wrong."""
     try:
         meta = json.loads(json_path.read_text())
-        tensors_path = run_dir / meta["tensors"]
+        tensors_path = run_dir / meta.get("tensors", meta.get("tensors_file"))  # "tensors_file": older TD3 runs
         step = meta["step"]
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ValueError(f"{json_path.name} is unreadable or incomplete ({type(err).__name__}: {err})") from err

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import os
@@ -15,7 +14,8 @@ import torch
 import torch.distributed as dist
 from tqdm.auto import tqdm
 
-from maskdp_zoo.models.configs import ACTING_FIELDS, TrainConfig
+from maskdp_zoo.fileio import append_csv
+from maskdp_zoo.models.configs import ACTING_FIELDS, REMOVED_FIELDS, TrainConfig
 from maskdp_zoo.training.checkpoint import (
     STATE_NAME,
     checkpoint_steps,
@@ -186,7 +186,7 @@ def fit(
                 history.append(row)
                 accum = {}
                 if writes:
-                    _append_log(log_path, row)
+                    append_csv(log_path, row)
                 if writer is not None:
                     for k, v in row.items():
                         if k != "step":
@@ -318,21 +318,7 @@ def _rewrite_log(path: Path, rows) -> None:
     """log.csv as the rows up to the resumed checkpoint (drops rows logged after it)."""
     path.unlink(missing_ok=True)
     for row in rows:
-        _append_log(path, row)
-
-
-def _append_log(path: Path, row) -> None:
-    new = not path.exists() or path.stat().st_size == 0
-    if new:
-        fields = list(row)
-    else:
-        with open(path, newline="") as f:
-            fields = next(csv.reader(f))
-    with open(path, "a", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
-        if new:
-            w.writeheader()
-        w.writerow(row)
+        append_csv(path, row)
 
 
 def _tensorboard(log_dir, purge_step):
@@ -349,7 +335,7 @@ def trained_config(policy) -> dict | None:
     config = policy if hasattr(policy, "to_dict") else getattr(policy, "config", None)
     if config is None or not hasattr(config, "to_dict"):
         return None
-    return {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k not in ACTING_FIELDS}
+    return {k: v for k, v in json.loads(json.dumps(config.to_dict())).items() if k != "acting"}
 
 
 def default_config(policy) -> dict | None:
@@ -370,7 +356,13 @@ def check_same_config(run_dir: Path, model_config: dict | None, defaults: dict |
         return  # no checkpoint (a fresh run); a corrupt one is reported by load_training_state
     if saved is None or model_config is None:
         return
-    saved = {**(defaults or {}), **saved}
+    # Older runs: acting fields sat at the top level, and fields since removed are dropped
+    # where they hold the one value this version implements (else they show in the diff).
+    saved = {
+        k: v
+        for k, v in {**(defaults or {}), **saved}.items()
+        if k not in ACTING_FIELDS and not (k in REMOVED_FIELDS and v == REMOVED_FIELDS[k])
+    }
     if saved == model_config:
         return
     diff = {

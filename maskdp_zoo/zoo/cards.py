@@ -15,6 +15,7 @@ the card is kept. Files are rewritten atomically.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from maskdp_envs import stack
 from maskdp_zoo.evaluation.report import markdown
 from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
-from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS
+from maskdp_zoo.models.configs import ACTING_FIELDS, ActingConfig
 
 HEADING = "## Results"
 NOT_MEASURED = (
@@ -94,17 +95,19 @@ def weights_sha256(folder: Path) -> str | None:
 
 
 def acting_fields(folder: Path) -> dict:
-    """The acting fields of `folder`'s config.json, with the defaults of fields it predates."""
+    """The acting fields of `folder`'s config.json (mode aside: each row's method names it)."""
     try:
         config = json.loads((folder / "config.json").read_text())
     except (OSError, ValueError):
         return {}
-    defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
-    return {
-        k: config.get(k, defaults.get(k))
-        for k in ACTING_FIELDS  # each row's method names its mode
-        if k != "mode" and (k in config or k in defaults)
-    }
+    acting = config.get("acting") if isinstance(config.get("acting"), dict) else config  # flat: older layout
+    return _with_defaults({k: acting[k] for k in ACTING_FIELDS if k in acting})
+
+
+def _with_defaults(acting: dict) -> dict:
+    """Acting fields a row or config does not record count as their defaults."""
+    defaults = dataclasses.asdict(ActingConfig())
+    return {k: acting.get(k, defaults[k]) for k in ACTING_FIELDS if k != "mode"}
 
 
 def current_rows(folder: Path) -> list[dict]:
@@ -117,7 +120,9 @@ def current_rows(folder: Path) -> list[dict]:
     return [
         r
         for r in rows
-        if r.get("weights_sha256") == weights and r.get("acting", acting) == acting and r.get("stack") == now
+        if r.get("weights_sha256") == weights
+        and _with_defaults(r.get("acting", acting)) == acting
+        and r.get("stack") == now
     ]
 
 

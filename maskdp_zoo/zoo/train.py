@@ -21,16 +21,11 @@ from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
 from maskdp_zoo.fileio import atomic_write_text
 from maskdp_zoo.hub import bundled_dir
-from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, preset
+from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, ZOO_STEPS, preset  # noqa: F401 - ZOO_STEPS re-exported
 from maskdp_zoo.policies import POLICY_CLASSES
 from maskdp_zoo.zoo.cards import NOT_MEASURED, render_card
 
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
-
-# The zoo's training budget per domain, the same for every model of a domain (batch 64, lr
-# 1e-3). Walker was continued to 80k steps to work on its single-goal near misses (learning
-# curves in docs/experiments.md); cheetah and quadruped are at 40k.
-ZOO_STEPS = {"walker": 80_000, "cheetah": 40_000, "quadruped": 40_000}
 
 
 def zoo_name(model_type: str, domain: str) -> str:
@@ -132,8 +127,8 @@ def train_zoo_model(
 
 def initial_weights_seeded(run_dir: Path, seed: int) -> bool:
     """Whether the run in `run_dir` drew its initial weights from `seed`. A fresh run records
-    that in `init.json`; a run resumed without one began before `train-zoo` seeded torch
-    (commit 0341c83), so its initial weights were not seeded."""
+    that in `init.json`; a run resumed without one began before `train-zoo` seeded torch, so its
+    initial weights were not seeded."""
     marker = run_dir / "init.json"
     if not (run_dir / "checkpoint.json").exists():  # a fresh run: this call draws the initial weights
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -157,7 +152,7 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
     config = json.loads(json.dumps(config))
     defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
     exported = {**json.loads(json.dumps(defaults)), **exported}
-    same_config = all(exported.get(k) == v for k, v in config.items() if k not in ACTING_FIELDS)
+    same_config = all(exported.get(k) == v for k, v in config.items() if k not in ("acting",) + ACTING_FIELDS)
     return same_config and all(training.get(k) == v for k, v in recipe.items())
 
 
