@@ -14,8 +14,9 @@ import torch
 from maskdp_zoo.experts import ExpertActor, TD3Agent, TD3Config
 from maskdp_zoo.experts.actor import ACTION_GRID
 from maskdp_zoo.experts.export import task_returns
+from maskdp_zoo.experts.runs import load_checkpoint, save_checkpoint
 from maskdp_zoo.experts.td3 import NStepReplay
-from maskdp_zoo.experts.train import RunConfig, load_checkpoint, save_checkpoint, train
+from maskdp_zoo.experts.train import RunConfig, train
 
 warnings.filterwarnings("ignore", message=".*settotalmass.*")
 

@@ -135,6 +135,7 @@ def run(args) -> int:
         return _evaluate_only(args)
     if args.task is None:
         raise ValueError("--task is required for training (e.g. --task walker-walk)")
+    from maskdp_zoo.experts.export import Exporter
     from maskdp_zoo.experts.td3 import TD3Config
     from maskdp_zoo.experts.train import RunConfig, default_export_dir, default_run_dir, default_snapshots, train
 
@@ -162,7 +163,7 @@ def run(args) -> int:
     # Refuse bad values before any directory is made (a resume merges them with its checkpoint's).
     TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
     run_cfg.check()
-    result = train(run_cfg, overrides, handle_signals=True)
+    result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir))
     return 130 if result.stopped == "signal" else 0
 
 

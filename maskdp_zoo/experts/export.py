@@ -13,12 +13,10 @@ import torch
 from maskdp_envs import stack
 from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE, MODEL_TYPE, WEIGHTS_FILE, ExpertActor
-from maskdp_zoo.experts.targets import TARGETS
+from maskdp_zoo.experts.card import FINAL_SEED, measure_command, write_model_card  # noqa: F401 - re-exported
 from maskdp_zoo.experts.td3 import Actor
-from maskdp_zoo.fileio import atomic_write, atomic_write_text, read_csv
+from maskdp_zoo.fileio import atomic_write, atomic_write_text
 from maskdp_zoo.hub import write_manifest
-
-FINAL_SEED = 0  # seeds 0..episodes-1 of the final measurement (the card's command)
 
 # ---------------------------------------------------------------------------- small io
 
@@ -98,113 +96,6 @@ def save_snapshot(actor: Actor, export_dir: Path, step: int, eval_mean: float | 
     }
 
 
-def measure_command(export_dir: str | Path, episodes: int, seed: int) -> str:
-    return f"maskdp-zoo train-expert --evaluate-only --export-dir {export_dir} --episodes {episodes} --seed {seed}"
-
-
-def write_model_card(export_dir: str | Path) -> Path:
-    """(Re)write `<export_dir>/README.md` from its config.json and training_curve.csv."""
-    export_dir = Path(export_dir)
-    c = json.loads((export_dir / CONFIG_FILE).read_text())
-    name = f"{c['domain']}-{c['task']}"
-    final = c.get("eval_kind") == "final"
-    lines = [
-        f"# TD3 expert for `maskdp/{name}-v0`",
-        "",
-        f"A deterministic TD3 actor (MLP {' x '.join(map(str, c['hidden_sizes']))}, ReLU, tanh output) for the "
-        f"dm-control task {name} (obs {c['obs_dim']} dims, action {c['action_dim']} dims in [-1, 1], "
-        "1000-step episodes, action repeat 1), trained with `maskdp_zoo.experts` (our own TD3 code).",
-        "",
-    ]
-    lines += ["## Measured return", ""]
-    if final:
-        lines += [
-            f"**{c['eval_mean_return']:.1f} ± {c['eval_std_return']:.1f}** (mean ± std of the undiscounted "
-            f"return over {c['eval_episodes']} deterministic 1000-step episodes, reset seeds "
-            f"{c['eval_seed']}..{c['eval_seed'] + c['eval_episodes'] - 1}), measured with:",
-            "",
-            "```",
-            c["eval_command"],
-            "```",
-            "",
-        ]
-        if c.get("eval_stack"):
-            lines += [f"On {stack.describe(c['eval_stack'])}.", ""]
-        if c.get("eval_returns"):
-            lines += ["Per episode: " + ", ".join(f"{r:.1f}" for r in c["eval_returns"]) + ".", ""]
-        target = TARGETS.get((c["domain"], c["task"]))
-        if target is not None and c["eval_mean_return"] < target:
-            lines += [
-                f"**Below its target of {target}.** This is the best actor (by periodic evaluation) that the "
-                "project's compute gave; see the training curve below.",
-                "",
-            ]
-    else:
-        lines += [
-            "Provisional (training in progress): "
-            f"{c['eval_mean_return']:.1f} ± {c['eval_std_return']:.1f} over {c['eval_episodes']} "
-            "periodic-evaluation episodes. Re-measure with:",
-            "",
-            "```",
-            measure_command(export_dir, 10, FINAL_SEED),
-            "```",
-            "",
-        ]
-    if c.get("note"):
-        lines += ["## Note", "", c["note"], ""]
-    lines += [
-        "## Training",
-        "",
-        f"- train steps of this actor: {c['train_steps']} (env steps, action repeat 1)",
-        f"- training wall time to that step: {c['wall_time_s']:.0f} s ({c['wall_time_s'] / 3600:.2f} h)"
-        + (f", {c['threads']} CPU thread(s)" if c.get("threads") else ""),
-        f"- seed: {c['seed']}",
-    ]
-    if c.get("train_command"):
-        lines += [f"- command: `{c['train_command']}`"]
-    hp = c.get("hyperparameters") or {}
-    if hp:
-        lines += ["- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in hp.items())]
-    lines += [""]
-    snaps = c.get("snapshots") or []
-    if snaps:
-        lines += ["## Snapshots", "", "| step | file | eval mean return |", "| ---: | --- | ---: |"]
-        lines += [
-            f"| {s['step']} | `{s['file']}` | {'' if s['eval_mean_return'] is None else s['eval_mean_return']} |"
-            for s in snaps
-        ]
-        lines += ["", 'Load one with `ExpertActor.from_dir(dir, weights="snapshots/actor-step<N>.safetensors")`.', ""]
-    rows = read_csv(export_dir / "training_curve.csv")
-    if rows:
-        lines += [
-            "## Training curve",
-            "",
-            f"Periodic evaluation ({c.get('periodic_eval_episodes', '?')} deterministic episodes, fixed seeds).",
-            "",
-            "| step | wall time (s) | mean return | std |",
-            "| ---: | ---: | ---: | ---: |",
-        ]
-        lines += [
-            f"| {r['step']} | {float(r['wall_time_s']):.0f} | {float(r['mean_return']):.1f} | "
-            f"{float(r['std_return']):.1f} |"
-            for r in rows
-        ]
-        lines += [""]
-    lines += [
-        "## Use",
-        "",
-        "```python",
-        "from maskdp_zoo.experts import ExpertActor",
-        f'expert = ExpertActor.from_dir("{export_dir}")',
-        "action = expert.act(obs)  # obs: float32 [obs_dim] or [N, obs_dim]",
-        "```",
-        "",
-    ]
-    path = export_dir / "README.md"
-    atomic_write_text(path, "\n".join(lines))
-    return path
-
-
 def measure_export(
     export_dir: str | Path, episodes: int = 10, seed: int = FINAL_SEED, expect_task: tuple[str, str] | None = None
 ) -> np.ndarray:
@@ -238,3 +129,77 @@ def measure_export(
     write_manifest(export_dir)
     write_model_card(export_dir)
     return returns
+
+
+# ------------------------------------------------------------------------ the run's export
+
+
+class Exporter:
+    """What a training run exports to `export_dir` as it goes: the best actor by periodic
+    evaluation (model.safetensors + config.json), the latest one (latest/), fp16 snapshots at
+    chosen steps, the training curve and the model card. Its state (the best evaluation and
+    the snapshot list) travels in the run's checkpoints (`state` / `restore`)."""
+
+    def __init__(self, export_dir: str | Path):
+        self.dir = Path(export_dir)
+        self.best_mean, self.best_step = -np.inf, None
+        self.snapshots: list[dict] = []
+
+    def state(self) -> dict:
+        best = None if self.best_mean == -np.inf else float(self.best_mean)
+        return {"best_eval_mean": best, "best_eval_step": self.best_step, "snapshots": self.snapshots}
+
+    def restore(self, meta: dict) -> None:
+        self.best_mean = -np.inf if meta.get("best_eval_mean") is None else float(meta["best_eval_mean"])
+        self.best_step = meta.get("best_eval_step")
+        self.snapshots = list(meta.get("snapshots", []))
+
+    def snapshot(self, actor: Actor, step: int, eval_mean: float | None) -> None:
+        self.snapshots = sorted(
+            [s for s in self.snapshots if s["step"] != step] + [save_snapshot(actor, self.dir, step, eval_mean)],
+            key=lambda s: s["step"],
+        )
+
+    def record(self, actor: Actor, mean: float, meta: dict, curve: Path) -> None:
+        """After a periodic evaluation of mean return `mean`: export the actor as the latest,
+        and as the best where it beats every earlier evaluation; refresh the card."""
+        meta = {**meta, "snapshots": self.snapshots}
+        export_actor(actor, self.dir / "latest", meta)
+        if mean > self.best_mean or not (self.dir / WEIGHTS_FILE).exists():
+            self.best_mean, self.best_step = mean, meta["train_steps"]
+            export_actor(actor, self.dir, meta)
+        else:  # keep the best actor; refresh its snapshot list
+            c = json.loads((self.dir / CONFIG_FILE).read_text())
+            c["snapshots"] = self.snapshots
+            atomic_write_text(self.dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
+        atomic_write(self.dir / "training_curve.csv", lambda tmp: Path(tmp).write_bytes(Path(curve).read_bytes()))
+        write_model_card(self.dir)
+
+    def promote(self, actor: Actor, mean: float, meta: dict) -> None:
+        """Export `actor`, evaluated at `mean`, as the expert (it reached the run's target)."""
+        export_actor(actor, self.dir, {**meta, "snapshots": self.snapshots})
+        self.best_mean, self.best_step = max(self.best_mean, mean), meta["train_steps"]
+
+    def finish(self, episodes: int, seed: int = FINAL_SEED) -> np.ndarray:
+        """The final measurement: the best and the latest actor over `episodes` deterministic
+        1000-step episodes; the higher-scoring one stays the expert. Returns its returns."""
+        best = measure_export(self.dir, episodes, seed)
+        latest_dir = self.dir / "latest"
+        if not latest_dir.exists() or _train_steps(latest_dir) == _train_steps(self.dir):
+            return best
+        latest = measure_export(latest_dir, episodes, seed)
+        if latest.mean() <= best.mean():
+            return best
+        for f in (WEIGHTS_FILE, CONFIG_FILE):
+            atomic_write(self.dir / f, lambda tmp, f=f: Path(tmp).write_bytes((latest_dir / f).read_bytes()))
+        c = json.loads((self.dir / CONFIG_FILE).read_text())
+        c["eval_command"] = measure_command(self.dir, episodes, seed)
+        c["selected"] = "latest evaluation (scored higher than the best periodic evaluation in the final measurement)"
+        atomic_write_text(self.dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
+        write_manifest(self.dir)
+        write_model_card(self.dir)
+        return latest
+
+
+def _train_steps(export_dir: Path) -> int:
+    return json.loads((export_dir / CONFIG_FILE).read_text())["train_steps"]

@@ -1,6 +1,8 @@
-"""The TD3 training loop: env interaction, replay, periodic evaluation, checkpoint/resume
-(evaluation and export themselves live in `experts/export.py`). `maskdp-zoo train-expert`
-is its command line.
+"""The TD3 training loop, read top to bottom in `train`: act (random, then actor plus
+noise), store the transition, one TD3 update per env step, and every so often log, evaluate
+and checkpoint. The run's state on disk is `experts/runs.py`; evaluation, export and the
+model card are `experts/export.py` and `experts/card.py`. `maskdp-zoo train-expert` is its
+command line.
 
 Files of a run (`run_dir`, default runs/experts/td3-<domain>-<task>):
 
@@ -29,10 +31,6 @@ SIGTERM/SIGINT make the loop write a checkpoint before it exits.
 
 from __future__ import annotations
 
-import json
-import math
-import os
-import shutil
 import signal
 import sys
 import time
@@ -43,22 +41,12 @@ from typing import Callable
 import numpy as np
 import torch
 
-from maskdp_envs.tasks import check_task, task_spec
-from maskdp_zoo.experts.actor import CONFIG_FILE, WEIGHTS_FILE
-from maskdp_zoo.experts.export import (
-    FINAL_SEED,
-    export_actor,
-    measure_command,
-    measure_export,
-    save_snapshot,
-    task_returns,
-    write_model_card,
-)
-from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent, TD3Config
-from maskdp_zoo.fileio import append_csv, atomic_write_text
-from maskdp_zoo.training.checkpoint import read_training_state, save_state
+from maskdp_envs.tasks import check_task
+from maskdp_zoo.experts.export import FINAL_SEED, Exporter, measure_export, task_returns
+from maskdp_zoo.experts.runs import already_done, checkpoint, export_meta, record_session, start
+from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent
+from maskdp_zoo.fileio import append_csv
 
-CHECKPOINT_FORMAT = 1
 EVAL_COLUMNS = ["step", "wall_time_s", "mean_return", "std_return"]
 METRIC_COLUMNS = ["step", "wall_time_s", "steps_per_s", "critic_loss", "actor_loss", "q_mean"]
 EVAL_SEED = 1_000_000  # periodic evaluations use seeds EVAL_SEED + j (fixed across evaluations)
@@ -110,28 +98,6 @@ def default_snapshots(steps: int, eval_every: int) -> list[int]:
 
 
 # -------------------------------------------------------------------------- checkpoints
-
-
-def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict, keep: int = 2) -> None:
-    """The run's state at `scalars["step"]`, in the checkpoint format `fit` uses (see
-    `maskdp_zoo.training.checkpoint`): the last `keep` are kept, each sha256-verified."""
-    meta = {"format": CHECKPOINT_FORMAT, **scalars, **agent.state_scalars()}
-    save_state(run_dir, int(scalars["step"]), agent.state_tensors(), meta, keep=keep)
-
-
-def load_checkpoint(run_dir: Path) -> tuple[dict, dict[str, torch.Tensor]] | None:
-    """(scalars, tensors) of the run's newest readable checkpoint, None if it has none;
-    ValueError if every one is unreadable or inconsistent."""
-    found = read_training_state(run_dir)
-    if found is None:
-        return None
-    tensors, meta = found
-    for key in ("format", "step", "domain", "task", "obs_dim", "action_dim", "td3"):
-        if key not in meta:
-            raise ValueError(f"checkpoint in {run_dir} is not a TD3 run's: no {key!r}")
-    if meta["format"] != CHECKPOINT_FORMAT:
-        raise ValueError(f"checkpoint in {run_dir} has format {meta['format']}; this code reads {CHECKPOINT_FORMAT}")
-    return meta, tensors
 
 
 # ------------------------------------------------------------------------------- train
@@ -189,322 +155,145 @@ class _Collector:
             self._begin()
 
 
-def _merge_config(saved: dict, overrides: dict, log: Callable[[str], None]) -> TD3Config:
-    cfg = TD3Config.from_dict(saved)
-    for k, v in overrides.items():
-        if v is None:
-            continue
-        old = getattr(cfg, k)
-        new = tuple(v) if k == "hidden_sizes" else v
-        if k == "hidden_sizes" and tuple(old) != tuple(new):
-            raise ValueError(f"checkpoint was trained with hidden_sizes={list(old)}; cannot resume with {list(new)}")
-        if old != new:
-            log(f"note: {k} = {new} (checkpoint had {old})")
-            setattr(cfg, k, new)
-    return cfg.check()
+def _progress_bar(run: RunConfig, step: int):
+    if not run.progress:
+        return None
+    from tqdm import tqdm
+
+    tty = sys.stderr.isatty()
+    return tqdm(
+        total=run.steps,
+        initial=step,
+        desc=f"td3 {run.domain}-{run.task}",
+        unit="step",
+        dynamic_ncols=tty,
+        mininterval=1.0 if tty else 60.0,
+        smoothing=0.05,
+        ascii=not tty,
+        ncols=None if tty else 110,
+        file=sys.stderr if tty else _LineStream(sys.stderr),
+    )
+
+
+def _metrics_row(step: int, wall: float, sps: float, m: dict | None) -> dict:
+    losses = (
+        {
+            "critic_loss": round(float(m["critic_loss"]), 5),
+            "actor_loss": round(float(m["actor_loss"]), 5),
+            "q_mean": round(float(m["q"]), 4),
+        }
+        if m
+        else {"critic_loss": "", "actor_loss": "", "q_mean": ""}
+    )
+    return {"step": step, "wall_time_s": round(wall, 1), "steps_per_s": round(sps, 2), **losses}
 
 
 def train(
-    run: RunConfig, overrides: dict | None = None, log: Callable[[str], None] = print, handle_signals: bool = False
+    run: RunConfig,
+    overrides: dict | None = None,
+    log: Callable[[str], None] = print,
+    handle_signals: bool = False,
+    exporter: Exporter | None = None,
 ) -> TrainResult:
     """Train (or resume) a TD3 expert to `run.steps` env steps; see the module docstring.
 
     `overrides` are TD3Config fields (None = default for a fresh run, the checkpoint's value
-    on resume)."""
+    on resume). `exporter` (default: one for `run.export_dir`) receives the actor at every
+    periodic evaluation; after the last step its `finish` makes the final measurement."""
     run.check()
-    overrides = dict(overrides or {})
-    spec = task_spec(run.domain, run.task)
     torch.set_num_threads(run.threads)
-    run_dir, export_dir = Path(run.run_dir), Path(run.export_dir)
+    run_dir = Path(run.run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-
-    ckpt = load_checkpoint(run_dir)
-    if ckpt is None:
-        leftovers = [p.name for p in (run_dir / "eval.csv", run_dir / "metrics.csv") if p.exists()]
-        if leftovers:
-            raise ValueError(
-                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json; "
-                "remove the directory or choose another --run-dir"
-            )
-        cfg = TD3Config(
-            **{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}
-        ).check()
-        agent = TD3Agent(spec.obs_dim, spec.action_dim, cfg, seed=run.seed)
-        rng = np.random.default_rng(run.seed)
-        step, episodes, wall_before = 0, 0, 0.0
-        best = {"mean": -math.inf, "step": None}
-        snapshots: list[dict] = []
-        last_eval = None
-        stopped_before = None
-        seed = run.seed
-    else:
-        meta, tensors = ckpt
-        if (meta["domain"], meta["task"]) != (run.domain, run.task):
-            raise ValueError(
-                f"checkpoint in {run_dir} is for {meta['domain']}-{meta['task']}, not "
-                f"{run.domain}-{run.task}; choose another --run-dir"
-            )
-        if (meta["obs_dim"], meta["action_dim"]) != (spec.obs_dim, spec.action_dim):
-            raise ValueError(
-                f"checkpoint in {run_dir} has obs_dim={meta['obs_dim']}, action_dim={meta['action_dim']}; "
-                f"{spec.name} has {spec.obs_dim}, {spec.action_dim}"
-            )
-        cfg = _merge_config(meta["td3"], overrides, log)
-        seed = int(meta["seed"])
-        if seed != run.seed:
-            log(f"note: resuming with the checkpoint's seed {seed} (not {run.seed})")
-        agent = TD3Agent(spec.obs_dim, spec.action_dim, cfg, seed=seed)
-        agent.load_state(tensors, meta)
-        rng = np.random.default_rng()
-        rng.bit_generator.state = meta["numpy_rng"]
-        step, episodes, wall_before = int(meta["step"]), int(meta["episodes"]), float(meta["wall_time_s"])
-        best = {
-            "mean": -math.inf if meta["best_eval_mean"] is None else float(meta["best_eval_mean"]),
-            "step": meta["best_eval_step"],
-        }
-        snapshots = list(meta.get("snapshots", []))
-        last_eval = tuple(meta["last_eval"]) if meta.get("last_eval") else None
-        stopped_before = meta.get("stopped")
-        if (
-            stopped_before == "target"
-            and run.stop_at_return is not None
-            and meta.get("target_return") is not None
-            and float(meta["target_return"]) >= run.stop_at_return
-        ):
-            log(f"{run_dir}: already reached the target return ({meta['target_return']}) at step {step}; nothing to do")
-            return TrainResult(agent, step, episodes, wall_before, "already-done", last_eval, None)
-        if step >= run.steps:
-            log(f"{run_dir}: checkpoint is at step {step} >= --steps {run.steps}; nothing to do")
-            return TrainResult(agent, step, episodes, wall_before, "already-done", last_eval, None)
-        log(f"resuming {spec.name} from step {step} ({episodes} episodes, {wall_before:.0f} s of training)")
-
-    runinfo_path = run_dir / "run.json"
-    runinfo = (
-        json.loads(runinfo_path.read_text())
-        if runinfo_path.exists()
-        else {"domain": run.domain, "task": run.task, "seed": seed, "sessions": []}
-    )
-    runinfo["sessions"].append(
-        {
-            "start_step": step,
-            "target_steps": run.steps,
-            "command": run.command,
-            "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "threads": run.threads,
-        }
-    )
-    atomic_write_text(runinfo_path, json.dumps(runinfo, indent=1) + "\n")
-    first_command = runinfo["sessions"][0]["command"]
+    exporter = exporter or Exporter(run.export_dir)
+    state, meta = start(run, dict(overrides or {}), exporter, log)
+    agent, cfg, rng = state.agent, state.cfg, state.rng
+    if already_done(run, state, meta, log):
+        return TrainResult(agent, state.step, state.episodes, state.wall_before, "already-done", state.last_eval, None)
+    if state.resumed:
+        log(
+            f"resuming {run.domain}-{run.task} from step {state.step} ({state.episodes} episodes, "
+            f"{state.wall_before:.0f} s of training)"
+        )
+    first_command = record_session(run, state)
 
     from maskdp_envs.base import DMControlEnv
 
     env, eval_env = DMControlEnv(run.domain, run.task), DMControlEnv(run.domain, run.task)
-    replay = NStepReplay(
-        spec.obs_dim, spec.action_dim, min(cfg.buffer_size, run.steps + cfg.refill_steps + 10), cfg.n_step, cfg.discount
-    )
-    collector = _Collector(env, replay, seed, episodes, cfg.episode_steps)
-    act_dim = spec.action_dim
+    capacity = min(cfg.buffer_size, run.steps + cfg.refill_steps + 10)
+    replay = NStepReplay(agent.obs_dim, agent.action_dim, capacity, cfg.n_step, cfg.discount)
+    collector = _Collector(env, replay, state.seed, state.episodes, cfg.episode_steps)
 
     def explore(obs: np.ndarray) -> np.ndarray:
-        a = agent.act(obs) + rng.normal(0.0, cfg.exploration_std(step), act_dim).astype(np.float32)
-        return np.clip(a, -1.0, 1.0, out=a)
+        noise = rng.normal(0.0, cfg.exploration_std(state.step), agent.action_dim).astype(np.float32)
+        return np.clip(agent.act(obs) + noise, -1.0, 1.0)
 
-    if ckpt is not None and cfg.refill_steps:
+    if state.resumed and cfg.refill_steps:  # the replay buffer is not checkpointed
         log(
             f"refilling the replay buffer: {cfg.refill_steps} steps of the checkpointed policy "
-            f"(exploration noise {cfg.exploration_std(step)}); not counted as training steps"
+            f"(exploration noise {cfg.exploration_std(state.step)}); not counted as training steps"
         )
         for _ in range(cfg.refill_steps):
             collector.step(explore(collector.obs))
 
-    stop_flag = {"sig": None}
-    old_handlers = {}
-    if handle_signals:
-
-        def _on_signal(signum, frame):
-            stop_flag["sig"] = signum
-
-        for s in (signal.SIGTERM, signal.SIGINT):
-            old_handlers[s] = signal.signal(s, _on_signal)
-
+    signals = _SignalFlag(handle_signals)
     session_start = time.time()
 
     def wall() -> float:
-        return wall_before + time.time() - session_start
+        return state.wall_before + time.time() - session_start
 
-    def meta_for_export(train_steps: int, mean: float, std: float) -> dict:
-        return {
-            "domain": run.domain,
-            "task": run.task,
-            "train_steps": int(train_steps),
-            "wall_time_s": round(wall(), 1),
-            "seed": seed,
-            "threads": run.threads,
-            "eval_mean_return": round(float(mean), 3),
-            "eval_std_return": round(float(std), 3),
-            "eval_episodes": cfg.eval_episodes,
-            "eval_seed": EVAL_SEED,
-            "eval_kind": "periodic",
-            "periodic_eval_episodes": cfg.eval_episodes,
-            "algo": "td3",
-            "hyperparameters": cfg.to_dict(),
-            "train_command": first_command,
-            "snapshots": snapshots,
-        }
-
-    def checkpoint(stopped: str | None = None, target_return: float | None = None) -> None:
-        save_checkpoint(
-            run_dir,
-            agent,
-            {
-                "step": step,
-                "episodes": collector.episodes,
-                "wall_time_s": round(wall(), 3),
-                "domain": run.domain,
-                "task": run.task,
-                "obs_dim": spec.obs_dim,
-                "action_dim": spec.action_dim,
-                "seed": seed,
-                "td3": cfg.to_dict(),
-                "numpy_rng": rng.bit_generator.state,
-                "best_eval_mean": None if best["mean"] == -math.inf else best["mean"],
-                "best_eval_step": best["step"],
-                "last_eval": list(last_eval) if last_eval else None,
-                "snapshots": snapshots,
-                "stopped": stopped,
-                "target_return": target_return,
-            },
-        )
-
-    def final_measure() -> np.ndarray:
-        """Measure best and latest for final_eval_episodes x 1000 steps; keep the higher."""
-        best_r = measure_export(export_dir, cfg.final_eval_episodes, FINAL_SEED)
-        latest_dir = export_dir / "latest"
-        if (
-            latest_dir.exists()
-            and json.loads((latest_dir / CONFIG_FILE).read_text())["train_steps"]
-            != json.loads((export_dir / CONFIG_FILE).read_text())["train_steps"]
-        ):
-            latest_r = measure_export(latest_dir, cfg.final_eval_episodes, FINAL_SEED)
-            if latest_r.mean() > best_r.mean():
-                for f in (WEIGHTS_FILE, CONFIG_FILE):
-                    shutil.copyfile(latest_dir / f, export_dir / f".{f}.tmp")
-                    os.replace(export_dir / f".{f}.tmp", export_dir / f)
-                c = json.loads((export_dir / CONFIG_FILE).read_text())
-                c["eval_command"] = measure_command(export_dir, cfg.final_eval_episodes, FINAL_SEED)
-                c["selected"] = (
-                    "latest evaluation (scored higher than the best periodic evaluation in the final measurement)"
-                )
-                atomic_write_text(export_dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
-                write_model_card(export_dir)
-                best_r = latest_r
-        return best_r
-
-    bar = None
-    if run.progress:
-        from tqdm import tqdm
-
-        tty = sys.stderr.isatty()
-        bar = tqdm(
-            total=run.steps,
-            initial=step,
-            desc=f"td3 {spec.name}",
-            unit="step",
-            dynamic_ncols=tty,
-            mininterval=1.0 if tty else 60.0,
-            smoothing=0.05,
-            ascii=not tty,
-            ncols=None if tty else 110,
-            file=sys.stderr if tty else _LineStream(sys.stderr),
-        )
-    window_t, window_step = time.time(), step
-    last_metrics = None
+    bar = _progress_bar(run, state.step)
+    window_t, window_step, last_metrics = time.time(), state.step, None
     snap_set = set(run.snapshot_at)
-    stopped = "steps"
-    final_returns = None
+    stopped, final_returns = "steps", None
     try:
-        while step < run.steps:
-            if step < cfg.learning_starts and ckpt is None:
-                action = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
+        while state.step < run.steps:
+            # 1. act: uniform random actions until learning starts (a fresh run), then the
+            #    actor plus Gaussian exploration noise
+            if state.step < cfg.learning_starts and not state.resumed:
+                action = rng.uniform(-1.0, 1.0, agent.action_dim).astype(np.float32)
             else:
                 action = explore(collector.obs)
             collector.step(action)
-            step += 1
-            if step > cfg.learning_starts or (ckpt is not None and len(replay) >= cfg.batch_size):
-                m = agent.update(replay.sample(cfg.batch_size, agent.generator))
-                if m is not None:
-                    last_metrics = m
+            state.step += 1
+            # 2. learn: one TD3 update per env step
+            if state.step > cfg.learning_starts or (state.resumed and len(replay) >= cfg.batch_size):
+                last_metrics = agent.update(replay.sample(cfg.batch_size, agent.generator)) or last_metrics
             if bar is not None:
                 bar.update(1)
-
+            step = state.step
+            # 3. log, evaluate and export, checkpoint
             if step % run.log_every == 0:
-                now = time.time()
-                sps = (step - window_step) / max(now - window_t, 1e-9)
-                window_t, window_step = now, step
-                append_csv(
-                    run_dir / "metrics.csv",
-                    {
-                        "step": step,
-                        "wall_time_s": round(wall(), 1),
-                        "steps_per_s": round(sps, 2),
-                        **(
-                            {
-                                "critic_loss": round(float(last_metrics["critic_loss"]), 5),
-                                "actor_loss": round(float(last_metrics["actor_loss"]), 5),
-                                "q_mean": round(float(last_metrics["q"]), 4),
-                            }
-                            if last_metrics
-                            else {"critic_loss": "", "actor_loss": "", "q_mean": ""}
-                        ),
-                    },
-                    METRIC_COLUMNS,
-                )
-                if bar is not None:
-                    bar.set_postfix(
-                        {"eval": "-" if last_eval is None else f"{last_eval[0]:.1f}", "steps/s": f"{sps:.1f}"},
-                        refresh=False,
-                    )
-
+                sps = (step - window_step) / max(time.time() - window_t, 1e-9)
+                window_t, window_step = time.time(), step
+                append_csv(run_dir / "metrics.csv", _metrics_row(step, wall(), sps, last_metrics), METRIC_COLUMNS)
             evaluated = None
             if step % run.eval_every == 0 or step == run.steps:
                 r = task_returns(
                     agent.act, run.domain, run.task, cfg.eval_episodes, EVAL_SEED, cfg.episode_steps, env=eval_env
                 )
-                last_eval = (float(r.mean()), float(r.std()))
-                evaluated = last_eval[0]
-                append_csv(
-                    run_dir / "eval.csv",
-                    {
-                        "step": step,
-                        "wall_time_s": round(wall(), 1),
-                        "mean_return": round(last_eval[0], 3),
-                        "std_return": round(last_eval[1], 3),
-                    },
-                    EVAL_COLUMNS,
-                )
+                state.last_eval = (float(r.mean()), float(r.std()))
+                evaluated = state.last_eval[0]
+                row = {
+                    "step": step,
+                    "wall_time_s": round(wall(), 1),
+                    "mean_return": round(evaluated, 3),
+                    "std_return": round(state.last_eval[1], 3),
+                }
+                append_csv(run_dir / "eval.csv", row, EVAL_COLUMNS)
                 if step in snap_set:
-                    snapshots = [s for s in snapshots if s["step"] != step]
-                    snapshots.append(save_snapshot(agent.actor, export_dir, step, evaluated))
-                    snapshots.sort(key=lambda s: s["step"])
-                meta = meta_for_export(step, *last_eval)
-                export_actor(agent.actor, export_dir / "latest", meta)
-                if last_eval[0] > best["mean"] or not (export_dir / WEIGHTS_FILE).exists():
-                    best = {"mean": last_eval[0], "step": step}
-                    export_actor(agent.actor, export_dir, meta)
-                else:  # keep the best actor; refresh its snapshot list
-                    c = json.loads((export_dir / CONFIG_FILE).read_text())
-                    c["snapshots"] = snapshots
-                    atomic_write_text(export_dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
-                shutil.copyfile(run_dir / "eval.csv", export_dir / "training_curve.csv")
-                write_model_card(export_dir)
+                    exporter.snapshot(agent.actor, step, evaluated)
+                exporter.record(
+                    agent.actor,
+                    evaluated,
+                    export_meta(run, state, wall(), first_command, EVAL_SEED),
+                    run_dir / "eval.csv",
+                )
                 if bar is not None:
-                    bar.set_postfix({"eval": f"{last_eval[0]:.1f}", "best": f"{best['mean']:.1f}"}, refresh=False)
+                    bar.set_postfix({"eval": f"{evaluated:.1f}", "best": f"{exporter.best_mean:.1f}"}, refresh=False)
                 else:
-                    log(f"step {step}: eval {last_eval[0]:.1f} ± {last_eval[1]:.1f}")
+                    log(f"step {step}: eval {evaluated:.1f} ± {state.last_eval[1]:.1f}")
             elif step in snap_set:
-                snapshots.append(save_snapshot(agent.actor, export_dir, step, None))
-                snapshots.sort(key=lambda s: s["step"])
-
+                exporter.snapshot(agent.actor, step, None)
             if evaluated is not None and run.stop_at_return is not None and evaluated >= run.stop_at_return:
                 # Confirm with the final protocol on this actor before stopping.
                 r = task_returns(
@@ -515,33 +304,56 @@ def train(
                     f"confirmation over {cfg.final_eval_episodes} x 1000 steps: {r.mean():.1f} ± {r.std():.1f}"
                 )
                 if r.mean() >= run.stop_at_return:
-                    export_actor(agent.actor, export_dir, meta_for_export(step, *last_eval))
-                    best = {"mean": max(best["mean"], evaluated), "step": step}
-                    final_returns = measure_export(export_dir, cfg.final_eval_episodes, FINAL_SEED)
-                    checkpoint("target", float(final_returns.mean()))
+                    exporter.promote(agent.actor, evaluated, export_meta(run, state, wall(), first_command, EVAL_SEED))
+                    final_returns = measure_export(exporter.dir, cfg.final_eval_episodes, FINAL_SEED)
+                    checkpoint(
+                        run,
+                        state,
+                        collector.episodes,
+                        wall(),
+                        exporter,
+                        stopped="target",
+                        target_return=float(final_returns.mean()),
+                    )
                     stopped = "target"
                     break
-
             if step % run.checkpoint_every == 0 and step < run.steps:
-                checkpoint()
-            if stop_flag["sig"] is not None:
-                checkpoint()
+                checkpoint(run, state, collector.episodes, wall(), exporter)
+            if signals.caught is not None:
+                checkpoint(run, state, collector.episodes, wall(), exporter)
                 stopped = "signal"
-                log(f"signal {stop_flag['sig']}: checkpoint written at step {step}; rerun the same command to resume")
+                log(f"signal {signals.caught}: checkpoint written at step {step}; rerun the same command to resume")
                 break
     finally:
         if bar is not None:
             bar.close()
-        for s, h in old_handlers.items():
-            signal.signal(s, h)
+        signals.restore()
         env.close()
         eval_env.close()
 
     if stopped == "steps":
-        checkpoint("steps")
-        final_returns = final_measure()
+        checkpoint(run, state, collector.episodes, wall(), exporter, stopped="steps")
+        final_returns = exporter.finish(cfg.final_eval_episodes)
         log(
-            f"{spec.name}: {step} steps; final {cfg.final_eval_episodes}-episode return "
+            f"{run.domain}-{run.task}: {state.step} steps; final {cfg.final_eval_episodes}-episode return "
             f"{final_returns.mean():.1f} ± {final_returns.std():.1f}  ({wall():.0f} s of training)"
         )
-    return TrainResult(agent, step, collector.episodes, wall(), stopped, last_eval, final_returns)
+    return TrainResult(agent, state.step, collector.episodes, wall(), stopped, state.last_eval, final_returns)
+
+
+class _SignalFlag:
+    """With `active`, SIGTERM and SIGINT set `caught` instead of stopping the process, so the
+    loop can write a checkpoint first; `restore` puts the old handlers back."""
+
+    def __init__(self, active: bool):
+        self.caught, self._old = None, {}
+        if active:
+            for s in (signal.SIGTERM, signal.SIGINT):
+                self._old[s] = signal.signal(s, self._catch)
+
+    def _catch(self, signum, frame) -> None:
+        self.caught = signum
+
+    def restore(self) -> None:
+        for s, handler in self._old.items():
+            signal.signal(s, handler)
