@@ -6,9 +6,9 @@
 - ``mixed``: rollouts of the expert's training snapshots (with the same noise) and of a
   uniform random policy, in equal shares; the shares are recorded in the metadata.
 
-Each lands in `<root>/<domain>-<task>/<kind>/` (root: `$MASKDP_ZOO_DATA`, else
-`~/.cache/maskdp-zoo/datasets`) with a `metadata.json`. Episode e of a kind is reset with
-seed `SEEDS[kind] + e` and draws its noise from a generator seeded by (seed, e), so a rebuild
+Each lands in `<root>/<domain>-<task>/<recipe>/` (root: `$MASKDP_ZOO_DATA`, else
+`~/.cache/maskdp-zoo/datasets`) with a `metadata.json`. Episode e of a recipe is reset with
+seed `SEEDS[recipe] + e` and draws its noise from a generator seeded by (seed, e), so a rebuild
 is byte-identical, and any prefix of episodes is the same whatever the count.
 """
 
@@ -30,7 +30,7 @@ from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
 
-KINDS = ("near-expert", "heldout", "mixed")
+RECIPES = ("near-expert", "heldout", "mixed")
 SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000}
 DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200}
 ACTION_NOISE = 0.2
@@ -43,11 +43,11 @@ def data_root(root: str | os.PathLike | None = None) -> Path:
     return Path(env) if env else Path.home() / ".cache" / "maskdp-zoo" / "datasets"
 
 
-def dataset_dir(domain: str, task: str, kind: str, root=None) -> Path:
+def dataset_dir(domain: str, task: str, recipe: str, root=None) -> Path:
     check_task(domain, task)
-    if kind not in KINDS:
-        raise ValueError(f"unknown dataset kind {kind!r}; expected one of {KINDS}")
-    return data_root(root) / f"{domain}-{task}" / kind
+    if recipe not in RECIPES:
+        raise ValueError(f"unknown dataset recipe {recipe!r}; expected one of {RECIPES}")
+    return data_root(root) / f"{domain}-{task}" / recipe
 
 
 def expert_dir(domain: str, task: str) -> Path:
@@ -72,19 +72,19 @@ def _single_thread():
 
 
 def build_dataset(
-    domain: str, task: str, kind: str, episodes: int | None = None, root=None, progress: bool = True
+    domain: str, task: str, recipe: str, episodes: int | None = None, root=None, progress: bool = True
 ) -> Path:
     """Rebuild one dataset; returns its directory."""
     from maskdp_zoo.experts.actor import ExpertActor
 
-    out = dataset_dir(domain, task, kind, root)
-    episodes = DEFAULT_EPISODES[kind] if episodes is None else int(episodes)
-    seed = SEEDS[kind]
+    out = dataset_dir(domain, task, recipe, root)
+    episodes = DEFAULT_EPISODES[recipe] if episodes is None else int(episodes)
+    seed = SEEDS[recipe]
     src = expert_dir(domain, task)
     status = expert_status(ExpertActor.from_dir(src).config)
     if not status["meets_target"]:
         warnings.warn(
-            f"{src.name} returns {status['return']} < its target {status['target']}: this {kind} data "
+            f"{src.name} returns {status['return']} < its target {status['target']}: this {recipe} data "
             "is not yet the zoo's (the metadata records it)",
             stacklevel=2,
         )
@@ -94,14 +94,14 @@ def build_dataset(
         "format_version": FORMAT_VERSION,
         "domain": domain,
         "task": task,
-        "kind": kind,
+        "kind": recipe,
         "episodes": episodes,
         "seed": seed,
         "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])",
         "expert": {"name": src.name, **status},
     }
     with _single_thread():
-        if kind in ("near-expert", "heldout"):
+        if recipe in ("near-expert", "heldout"):
             weights = src / "model.safetensors"
             collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
             meta.update(

@@ -17,6 +17,8 @@ import numpy as np
 import torch
 
 from maskdp_zoo.experts.td3 import Actor
+from maskdp_zoo.hub import CONFIG_NAME, WEIGHTS_NAME
+from maskdp_zoo.weights import load_weights
 
 MODEL_TYPE = "td3-actor"
 # Actions are computed in float64 and rounded to this grid (about 1e-6), so that a rollout,
@@ -25,36 +27,18 @@ MODEL_TYPE = "td3-actor"
 # and MuJoCo amplifies a one-ulp action change into a different trajectory. The float64
 # error (~1e-16) crosses a grid boundary about once in 1e10 actions.
 ACTION_GRID = 2.0**-20
-WEIGHTS_FILE = "model.safetensors"
-CONFIG_FILE = "config.json"
+WEIGHTS_FILE, CONFIG_FILE = WEIGHTS_NAME, CONFIG_NAME
 
 
 def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_sizes) -> Actor:
     """Build an `Actor` of the given sizes and load a safetensors file of its weights (any
     float dtype; cast to float32). Raises ValueError naming the mismatch."""
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no actor weights at {path}")
-    try:
-        tensors = load_file(str(path))
-    except (SafetensorError, OSError, ValueError) as err:
-        raise ValueError(f"{path} is not a readable safetensors file: {err}") from err
     actor = Actor(int(obs_dim), int(action_dim), tuple(int(h) for h in hidden_sizes))
-    expected = actor.state_dict()
-    missing = sorted(set(expected) - set(tensors))
-    extra = sorted(set(tensors) - set(expected))
-    if missing or extra:
-        raise ValueError(f"{path} does not hold a td3 actor of this layout: missing {missing}, unexpected {extra}")
-    for k, v in expected.items():
-        if tuple(tensors[k].shape) != tuple(v.shape):
-            raise ValueError(
-                f"{path}: tensor {k!r} has shape {tuple(tensors[k].shape)}, expected {tuple(v.shape)} "
-                f"for obs_dim={obs_dim}, action_dim={action_dim}, hidden_sizes={list(hidden_sizes)}"
-            )
-    actor.load_state_dict({k: t.to(torch.float32) for k, t in tensors.items()})
+    what = f"(a td3 actor for obs_dim={obs_dim}, action_dim={action_dim}, hidden_sizes={list(hidden_sizes)})"
+    try:
+        load_weights(actor, path, what)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no actor weights at {path}") from None
     actor.eval().requires_grad_(False)
     return actor
 

@@ -119,13 +119,14 @@ class MaskDPModel(nn.Module):
         return loss, {"loss": loss.item(), **logs}
 
     @torch.no_grad()
-    def inpaint(self, states, actions, state_known, action_known, length=None):
+    def inpaint(self, states, actions, state_mask, action_mask, length=None):
         """Fill in the unknown tokens. states [B, T, D] (standardised), actions [B, T, A],
-        *_known [B, T] bool; `length` [B] (optional) = steps that exist in each row.
+        state_mask / action_mask [B, T] bool, True = known (the tokens left visible to the
+        encoder); `length` [B] (optional) = steps that exist in each row.
         Returns the predicted states and actions, [B, T, D] and [B, T, A]."""
-        states = torch.where(state_known[..., None], states, torch.zeros_like(states))
-        actions = torch.where(action_known[..., None], actions, torch.zeros_like(actions))
-        visible = interleave(state_known[..., None], action_known[..., None])[..., 0]
+        states = torch.where(state_mask[..., None], states, torch.zeros_like(states))
+        actions = torch.where(action_mask[..., None], actions, torch.zeros_like(actions))
+        visible = interleave(state_mask[..., None], action_mask[..., None])[..., 0]
         valid = None
         if length is not None:
             step_ok = torch.arange(states.shape[1], device=states.device)[None] < length[:, None]

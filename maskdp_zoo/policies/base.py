@@ -22,14 +22,14 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 from huggingface_hub import PyTorchModelHubMixin
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from torch import nn
 
 from maskdp_zoo import hub
 from maskdp_zoo.fileio import atomic_write, atomic_write_text
 from maskdp_zoo.models.configs import ACTING_FIELDS, ModelConfig
 from maskdp_zoo.policies.memory import EnvMemory
+from maskdp_zoo.weights import load_state_strict, load_weights
 
 # The keys each env kind's observation must hold besides "observation", with their shapes per env:
 # D = obs dim, A = action dim, K = goals, C = prompt steps (free, but K must agree across keys).
@@ -353,35 +353,17 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                 f"load are the acting fields {list(ACTING_FIELDS)}"
             )
         policy = cls(config.replace_acting(**overrides))
-        path = Path(model_id) / hub.WEIGHTS_NAME
         try:
-            state = load_file(str(path), device=map_location)
+            load_weights(policy, Path(model_id) / hub.WEIGHTS_NAME, f"({cls.__name__}, {policy.config.model_type})")
         except FileNotFoundError:
             raise FileNotFoundError(f"{model_id} has no {hub.WEIGHTS_NAME}") from None
-        except (SafetensorError, OSError, ValueError) as err:
-            raise ValueError(f"{path} is not a readable safetensors file (corrupt or truncated): {err}") from err
-        policy.load_strict(state, source=str(path))
         card = Path(model_id) / "README.md"
         policy.model_card = card.read_text() if card.exists() else ""
         return policy.eval()
 
     def load_strict(self, state: dict[str, torch.Tensor], source: str = "state dict") -> None:
         """Load weights; missing, unexpected or mis-shaped tensors are a clear error."""
-        own = self.state_dict()
-        missing = sorted(set(own) - set(state))
-        unexpected = sorted(set(state) - set(own))
-        if missing or unexpected:
-            raise ValueError(
-                f"{source} does not match {type(self).__name__}({self.config.model_type}): "
-                f"missing weights {missing[:8]}{' ...' if len(missing) > 8 else ''}, "
-                f"unexpected weights {unexpected[:8]}{' ...' if len(unexpected) > 8 else ''}"
-            )
-        wrong = [
-            f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape
-        ]
-        if wrong:
-            raise ValueError(f"{source} has tensors of the wrong shape for this config (file vs model): {wrong[:5]}")
-        self.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()}, strict=True)
+        load_state_strict(self, state, source)
 
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())

@@ -32,6 +32,7 @@ from safetensors import safe_open
 from safetensors.torch import save_file
 
 from maskdp_zoo.fileio import atomic_write, sha256
+from maskdp_zoo.weights import load_state_strict
 
 STATE_NAME = "checkpoint.json"
 _STEP_FILE = re.compile(r"checkpoint-(\d+)\.json$")
@@ -191,14 +192,8 @@ def load_training_state(
     if found is None:
         return None
     tensors, meta = found
-    own = model.state_dict()
     weights = {k[len("model.") :]: v for k, v in tensors.items() if k.startswith("model.")}
-    if set(weights) != set(own):
-        raise ValueError(
-            f"checkpoint in {run_dir} does not match this model: missing "
-            f"{sorted(set(own) - set(weights))[:5]}, unexpected {sorted(set(weights) - set(own))[:5]}"
-        )
-    model.load_state_dict(weights, strict=True)
+    load_state_strict(model, weights, source=f"checkpoint in {run_dir}")
     if meta.get("optimizer") != type(optimizer).__name__:
         raise ValueError(
             f"checkpoint was trained with {meta.get('optimizer')}; this run uses {type(optimizer).__name__}"
