@@ -1,7 +1,7 @@
 """Closed-loop evaluation throughput: the batched vector-env harness against one env at a time,
 both measured in the same run on the same suite entries and policy.
 
-    python benchmarks/eval_throughput.py [--model maskdp-walker] [--task walker-walk] [--entries 32] [--num-envs 16]
+    python benchmarks/eval_throughput.py [--model maskdp-walker] [--task walker-walk] [--entries 64] [--num-envs 16]
 
 Without a bundled model it uses an untrained zoo-size MaskDP (speed does not depend on the
 weights); without a bundled suite it builds one from two random-policy episodes. Prints env
@@ -37,7 +37,7 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", default="maskdp-walker")
     p.add_argument("--task", default="walker-walk")
-    p.add_argument("--entries", type=int, default=32)
+    p.add_argument("--entries", type=int, default=64)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
@@ -56,6 +56,13 @@ def main():
     else:
         collect(f"maskdp/{args.task}-v0", "random", 2, 0.0, 0, tmp.name, progress=False)
         suite = str(generate_goal_suite(read_episodes(tmp.name), domain, task, seed=0).save(f"{tmp.name}/goal.npz"))
+    # Making envs compiles the MuJoCo model once per process and simulator: timed apart, then
+    # both paths run on already-compiled simulators (as every suite after a process's first).
+    t0 = time.perf_counter()
+    envs = [gym.make(f"maskdp/{args.task}-goal-v0", suite=suite) for _ in range(args.num_envs)]
+    for env in envs:
+        env.close()
+    make_s = time.perf_counter() - t0
     steps, single_s = one_at_a_time(policy, f"maskdp/{args.task}-goal-v0", suite, args.entries)
     t0 = time.perf_counter()
     run_suite(policy, domain, task, "goal", suite=suite, num_envs=args.num_envs, limit=args.entries, progress=False)
@@ -69,6 +76,7 @@ def main():
                 "env_steps": steps,
                 "num_envs": args.num_envs,
                 "threads": args.threads,
+                "first_make_of_all_envs_s": round(make_s, 2),
                 "single_env_steps_per_s": round(steps / single_s, 1),
                 "batched_env_steps_per_s": round(steps / batched_s, 1),
                 "ratio_batched_over_single": round(single_s / batched_s, 3),

@@ -85,6 +85,25 @@ def implausibility(physics) -> str | None:
     return None
 
 
+# Compiling a MuJoCo model is most of the cost of making an env (about 0.1 s for walker). A
+# closed env without rendering hands its dm-control simulator here, and the next env of the
+# same task takes it, reset to the state a fresh one has (`_fresh`), so an evaluation that
+# makes 16 envs per suite compiles each task's model 16 times per process, not per suite.
+_POOL: dict[tuple[str, str], list] = {}
+POOL_SIZE = 32  # simulators kept per task
+
+
+def _take_simulator(domain: str, task: str):
+    pool = _POOL.get((domain, task))
+    if not pool:
+        return load_dm_env(domain, task)
+    dm = pool.pop()
+    dm.physics.reset()  # mj_resetData: qpos, qvel, act, ctrl, warm start as the model defines them
+    dm.task._random = np.random.RandomState()  # an unseeded generator, as a fresh env's
+    dm._reset_next_step = True
+    return dm
+
+
 class DMControlEnv(gym.Env):
     """A dm-control task with a flat float32 observation and physics-state resets.
 
@@ -120,7 +139,9 @@ class DMControlEnv(gym.Env):
         self.spec_info = task_spec(domain, task)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r} is not supported; expected None or 'rgb_array'")
-        self._dm = load_dm_env(domain, task)
+        self._pooled = render_mode is None
+        self._closed = False
+        self._dm = _take_simulator(domain, task) if self._pooled else load_dm_env(domain, task)
         self._shimmy = DmControlCompatibilityV0(
             self._dm,
             render_mode=render_mode,
@@ -183,6 +204,7 @@ class DMControlEnv(gym.Env):
             physics.data.qacc_warmstart[:] = 0.0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open()
         options = check_options(options, RESET_OPTIONS)
         if options.get("physics") is not None:  # refuse a bad state before the episode is touched
             self.set_physics_state(options["physics"], options.get("domain"))
@@ -198,6 +220,7 @@ class DMControlEnv(gym.Env):
         return obs, self._info()
 
     def step(self, action):
+        self._check_open()
         action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
         if self._dm._reset_next_step:  # dm-control's own 1000-step limit (or no reset yet)
             raise RuntimeError(
@@ -213,6 +236,10 @@ class DMControlEnv(gym.Env):
             self._info(info.get("timestep.discount", 1.0)),
         )
 
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError(f"this {self.spec_info.name} env was closed; make a new one")
+
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
@@ -220,4 +247,12 @@ class DMControlEnv(gym.Env):
         return self._shimmy.render()
 
     def close(self):
-        self._shimmy.close()
+        if self._closed:
+            return
+        self._closed = True
+        pool = _POOL.setdefault((self.spec_info.domain, self.spec_info.task), [])
+        if self._pooled and len(pool) < POOL_SIZE:
+            pool.append(self._dm)  # reused by the next env of this task (see `_take_simulator`)
+        else:
+            self._shimmy.close()
+        self._dm = None

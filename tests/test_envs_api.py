@@ -117,3 +117,23 @@ def test_run_backward_rewards_the_opposite_direction():
     fwd.reset(options={"physics": state})
     bwd.reset(options={"physics": state})
     assert fwd.step(zero)[1] == 0.0 and bwd.step(zero)[1] > 0.5
+
+
+@pytest.mark.parametrize("domain, task", [("walker", "walk"), ("quadruped", "run")])
+def test_a_reused_simulator_behaves_like_a_fresh_one(domain, task):
+    from maskdp_envs.base import _POOL, DMControlEnv
+
+    def rollout(env):
+        obs, _ = env.reset(seed=3)
+        rng = np.random.default_rng(0)
+        return np.array([obs] + [env.step(rng.uniform(-1, 1, env.action_space.shape))[0] for _ in range(30)])
+
+    fresh = DMControlEnv(domain, task)
+    expected = rollout(fresh)
+    fresh.step(np.ones(fresh.action_space.shape, np.float32))  # leave controls and velocities behind
+    fresh.close()
+    assert _POOL[(domain, task)]
+    reused = DMControlEnv(domain, task)  # takes the closed env's simulator
+    np.testing.assert_array_equal(rollout(reused), expected)
+    with pytest.raises(RuntimeError, match="was closed; make a new one"):
+        fresh.step(np.zeros(fresh.action_space.shape, np.float32))

@@ -402,3 +402,13 @@ def test_query_builders_are_pure_functions_of_what_the_env_shows():
     before = state.copy()
     goal_query(state, goals, [4, 6], action_dim=2, slack=0, context=8)
     assert np.array_equal(state, before)  # inputs are not changed
+
+
+def test_queries_of_mixed_lengths_batch_as_if_run_alone(suite_paths):
+    policy = tiny(MaskDP)  # context 16: the 40-step query below is interpolated
+    rng = np.random.default_rng(0)
+    queries = [policy.goal_query(rng.normal(size=24), [rng.normal(size=24)], [t], 0) for t in (5, 15, 40, 40, 23)]
+    together = policy._inpaint_queries(queries)
+    for q, plan in zip(queries, together):
+        np.testing.assert_allclose(plan, policy._inpaint_queries([q])[0], rtol=0, atol=1e-6)
+        assert len(plan) == len(q)

@@ -56,14 +56,22 @@ class MaskDPModel(nn.Module):
         return interleave(torch.from_numpy(keep_s)[..., None], torch.from_numpy(keep_a)[..., None])[..., 0]
 
     # ------------------------------------------------------------------ network
-    def embed(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    def embed(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor | None = None) -> torch.Tensor:
         """states [B, T, D], actions [B, T, A] -> tokens [B, 2T, W] with positions."""
         tokens = interleave(self.state_embed(states), self.action_embed(actions))
-        return tokens + self.positions(tokens.shape[1])
+        return tokens + self.positions(tokens.shape[1], lengths)
 
-    def positions(self, L: int) -> torch.Tensor:
-        """[L, W] positional rows, one per interleaved token (interpolated past 2T)."""
-        return positions(self.pos_table, L)
+    def positions(self, L: int, lengths: torch.Tensor | None = None) -> torch.Tensor:
+        """Positional rows, one per interleaved token: [L, W], interpolated past 2T. With
+        `lengths` [B] (tokens that exist in each row of a padded batch), each row gets the
+        rows of its own length, [B, L, W], so a row longer than 2T is interpolated to its own
+        length, as if it ran alone."""
+        if lengths is None or int(lengths.max()) <= self.pos_table.shape[0] or bool((lengths == L).all()):
+            return positions(self.pos_table, L)
+        out = torch.zeros(len(lengths), L, self.pos_table.shape[1], dtype=self.pos_table.dtype)
+        for n in torch.unique(lengths).tolist():
+            out[lengths == n, :n] = positions(self.pos_table, n)
+        return out
 
     def forward_encoder(self, tokens: torch.Tensor, visible: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Encode the visible tokens only. tokens [B, L, W], visible [B, L] -> latent [B, K, W], pad [B, K].
@@ -93,13 +101,14 @@ class MaskDPModel(nn.Module):
         full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
         s_tok, a_tok = split(full)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
-        x = x + self.positions(L)
+        x = x + self.positions(L, None if valid is None else valid.sum(1))
         attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
         s_out, a_out = split(self.decoder(x, attn_mask=attn))
         return self.state_head(s_out), self.action_head(a_out)
 
     def forward(self, states, actions, visible, valid=None):
-        latent, _ = self.forward_encoder(self.embed(states, actions), visible)
+        lengths = None if valid is None else valid.sum(1)
+        latent, _ = self.forward_encoder(self.embed(states, actions, lengths), visible)
         return self.forward_decoder(latent, visible, valid)
 
     def forward_loss(self, states, actions, pred_states, pred_actions, visible) -> tuple[torch.Tensor, dict]:

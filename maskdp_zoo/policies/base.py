@@ -227,11 +227,13 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         the observation's keys tell (see `kind_of`)."""
         obs, batched, kind = self._check_obs(observation, kind)
         was_training = self.training
-        self.eval()
+        if was_training:  # switching modes walks every submodule: only when needed
+            self.eval()
         try:
             actions = np.asarray(self._act_batch(obs, kind), dtype=np.float32)
         finally:
-            self.train(was_training)
+            if was_training:
+                self.train()
         if not np.isfinite(actions).all():  # never hand out, or remember, a NaN plan
             bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
             self.reset(bad)

@@ -96,15 +96,12 @@ class MaskDP(Policy):
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
 
     def _inpaint_queries(self, queries: list[Query]) -> list[np.ndarray]:
-        """Run many queries of different lengths; returns each query's action plan [L, A].
-
-        Queries within the trained context share one padded batch (padding is kept out of
-        attention, so results equal one-by-one runs). Longer queries interpolate the
-        positional table to their own length, so they are grouped by length."""
+        """Run many queries of different lengths in one padded batch; returns each query's
+        action plan [L, A]. Padding is kept out of attention, and a query longer than the
+        trained context gets the positional table interpolated to its own length, so each
+        result is what the query gives alone."""
         D, A = self.config.obs_dim, self.config.action_dim
-        groups: dict[int, list[int]] = {}
-        for i, q in enumerate(queries):
-            groups.setdefault(0 if len(q) <= self.config.context else len(q), []).append(i)
+        groups = {0: list(range(len(queries)))} if queries else {}
         plans: list[np.ndarray] = [None] * len(queries)  # type: ignore[list-item]
         for idx in groups.values():
             L = max(len(queries[i]) for i in idx)

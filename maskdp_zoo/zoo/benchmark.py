@@ -10,6 +10,7 @@ all is skipped whole (random included), so the command covers whatever the zoo h
 
 from __future__ import annotations
 
+from maskdp_envs.suite import resolve_suite, suite_name
 from maskdp_envs.tasks import TASKS, task_spec
 from maskdp_zoo.evaluation import RandomPolicy, evaluate
 from maskdp_zoo.hub import bundled_names
@@ -36,6 +37,25 @@ def _policy(model_type, mode, domain, seed):
     return from_pretrained(f"{model_type}-{domain}", **({"mode": mode} if mode else {}))
 
 
+def plan(domains, kinds, horizons, available) -> tuple[list[tuple], list[str]]:
+    """The evaluations to run, (domain, kind, model_type, mode, task, horizon), and the zoo
+    models they would need that are not bundled."""
+    jobs, missing = [], []
+    for domain in domains:
+        if not any(f"{m}-{domain}" in available for m, _ in GOAL_METHODS + PROMPT_METHODS if m != "random"):
+            missing += [f"{m}-{domain}" for m in ("maskdp", "goal-mlp", "goal-gpt", "gpt")]
+            continue
+        for kind in kinds:
+            for model_type, mode in PROMPT_METHODS if kind == "prompt" else GOAL_METHODS:
+                if model_type != "random" and f"{model_type}-{domain}" not in available:
+                    missing.append(f"{model_type}-{domain}")
+                    continue
+                for task in TASKS[domain]:
+                    for h in horizons if kind == "prompt" else (None,):
+                        jobs.append((domain, kind, model_type, mode, task, h))
+    return jobs, sorted(set(missing))
+
+
 def run_benchmark(
     domains=tuple(TASKS),
     kinds=("goal", "multigoal", "prompt"),
@@ -46,40 +66,49 @@ def run_benchmark(
     progress=True,
     log=print,
 ) -> dict:
-    available = set(bundled_names())
-    results, missing = [], []
-    for domain in domains:
-        if not any(f"{m}-{domain}" in available for m, _ in GOAL_METHODS + PROMPT_METHODS if m != "random"):
-            missing += [f"{m}-{domain}" for m in ("maskdp", "goal-mlp", "goal-gpt", "gpt")]
-            log(f"{domain}: no zoo model bundled; skipped")
-            continue
-        for kind in kinds:
-            methods = PROMPT_METHODS if kind == "prompt" else GOAL_METHODS
-            for model_type, mode in methods:
-                if model_type != "random" and f"{model_type}-{domain}" not in available:
-                    missing.append(f"{model_type}-{domain}")
-                    continue
-                policy = _policy(model_type, mode, domain, seed=0)
-                for task in TASKS[domain]:
-                    for h in horizons if kind == "prompt" else (None,):
-                        r = evaluate(
-                            policy,
-                            f"{domain}-{task}",
-                            kind,
-                            seeds=seeds,
-                            num_envs=num_envs,
-                            limit=limit,
-                            horizon=h or 60,
-                            progress=progress,
-                        )
-                        r["method"] = method_label(model_type, mode)
-                        r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
-                        results.append(r)
-                        log(
-                            f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: "
-                            + ", ".join(
-                                f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}"
-                                for k, v in r["summary"].items()
-                            )
-                        )
-    return {"results": results, "missing": sorted(set(missing)), "seeds": list(seeds), "limit": limit}
+    """Run every planned evaluation; with `progress`, one overall bar (episodes done of all
+    planned, with its ETA) above each suite's own bar."""
+    from tqdm.auto import tqdm
+
+    jobs, missing = plan(domains, kinds, horizons, set(bundled_names()))
+    for domain in dict.fromkeys(d for d in domains if not any(j[0] == d for j in jobs)):
+        log(f"{domain}: no zoo model bundled; skipped")
+
+    def episodes(job) -> int:
+        domain, kind, _, _, task, _ = job
+        sizes = [len(resolve_suite(suite_name(domain, task, kind, s), domain, task, kind)) for s in seeds]
+        return sum(n if limit is None else min(n, limit) for n in sizes)
+
+    sizes = [episodes(j) for j in jobs]
+    overall = tqdm(total=sum(sizes), desc="benchmark, all suites", unit="ep", disable=not progress, position=0)
+    results, policies = [], {}
+    for job, n in zip(jobs, sizes):
+        domain, kind, model_type, mode, task, h = job
+        # Each model is loaded once; the random policy starts afresh for each kind of suite.
+        key = (model_type, mode, domain) + ((kind,) if model_type == "random" else ())
+        if key not in policies:
+            policies[key] = _policy(model_type, mode, domain, seed=0)
+        r = evaluate(
+            policies[key],
+            f"{domain}-{task}",
+            kind,
+            seeds=seeds,
+            num_envs=num_envs,
+            limit=limit,
+            horizon=h or 60,
+            progress=progress,
+        )
+        r["method"] = method_label(model_type, mode)
+        r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
+        results.append(r)
+        overall.update(n)
+        summary = ", ".join(
+            f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}" for k, v in r["summary"].items()
+        )
+        line = f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: {summary}"
+        if progress:
+            overall.write(line)
+        else:
+            log(line)
+    overall.close()
+    return {"results": results, "missing": missing, "seeds": list(seeds), "limit": limit}
