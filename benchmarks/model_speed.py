@@ -1,13 +1,18 @@
-"""MaskDP speed: pretraining throughput and closed-loop decision latency, each against a naive
-reference measured in the same run.
+"""MaskDP speed at the zoo's and the paper's sizes, each figure against a reference measured
+in the same run.
 
-    python benchmarks/model_speed.py [--preset zoo] [--threads 2] [--repeats 20]
+    python benchmarks/model_speed.py [--presets zoo paper] [--threads 1] [--repeats 20]
 
+Per preset:
 - pretraining sequences/s (batch 64 windows of the config's context) with
   `F.scaled_dot_product_attention`, against the same model with attention written out as
-  softmax(QK^T / sqrt(d)) V (the naive reference); ratio = fused / naive;
-- closed-loop decision latency for one goal-reaching step at batch 1 and batch 32, against
-  the naive way of serving 32 envs (32 single-env calls); ratio = naive / batched.
+  softmax(QK^T / sqrt(d)) V; ratio = fused / naive;
+- the training step's achieved FLOP/s (forward + backward FLOPs counted by torch's
+  FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
+  FLOPs in the same process;
+- closed-loop decision latency of `act()` at batch 1 against the bare model forward on the
+  same query (ratio act / forward), and the latency of one batch-32 call against 32
+  single-env calls (ratio 32 single / batched).
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -73,6 +78,30 @@ def pretrain_rate(policy, batch, repeats):
     return batch / timed(step, repeats)
 
 
+def step_flops(policy, batch) -> float:
+    """FLOPs of one training step (forward and backward), as torch counts them."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
+    b = {
+        "states": torch.randn(batch, T, D),
+        "actions": torch.rand(batch, T, A) * 2 - 1,
+        "visible": policy.model.random_masking(batch, T, np.random.default_rng(0)),
+    }
+    with FlopCounterMode(display=False) as counter:
+        loss, _ = policy(b)
+        loss.backward()
+    policy.zero_grad(set_to_none=True)
+    return float(counter.get_total_flops())
+
+
+def matmul_rate(width: int, rows: int, repeats: int) -> float:
+    """FLOP/s of [rows, width] x [width, 4 width], the shape of the model's MLP layers."""
+    x, w = torch.randn(rows, width), torch.randn(width, 4 * width)
+    seconds = timed(lambda: torch.mm(x, w), repeats)
+    return 2.0 * rows * width * 4 * width / seconds
+
+
 def goal_obs(n, D, budget=20, seed=0):
     rng = np.random.default_rng(seed)
     return {
@@ -83,20 +112,16 @@ def goal_obs(n, D, budget=20, seed=0):
     }
 
 
-def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--preset", default="zoo", choices=["tiny", "zoo", "paper"])
-    p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--repeats", type=int, default=20)
-    p.add_argument("--batch", type=int, default=64)
-    args = p.parse_args()
-    torch.set_num_threads(args.threads)
+def measure(preset_name: str, batch: int, repeats: int) -> dict:
     torch.manual_seed(0)
-    policy = MaskDP(preset("maskdp", args.preset, obs_dim=24, action_dim=6, domain="walker"))
-    D = policy.config.obs_dim
-    fused = pretrain_rate(policy, args.batch, args.repeats)
+    policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
+    cfg, D = policy.config, policy.config.obs_dim
+    fused = pretrain_rate(policy, batch, repeats)
     with attention(naive_attention):
-        naive = pretrain_rate(policy, args.batch, args.repeats)
+        naive = pretrain_rate(policy, batch, repeats)
+    flops = step_flops(policy, batch)
+    achieved = flops * fused / batch
+    peak = matmul_rate(cfg.width, batch * 2 * cfg.context, max(3, repeats))
     policy.eval()
     one = goal_obs(1, D)
     single = {k: v[0] for k, v in one.items()}
@@ -104,38 +129,60 @@ def main():
 
     def act1():
         policy.reset()
-        policy.act(single)
+        policy.act(single, kind="goal")
 
     def act32():
         policy.reset()
-        policy.act(many)
+        policy.act(many, kind="goal")
 
     def loop32():
         for i in range(32):
             policy.reset()
-            policy.act({k: v[i] for k, v in many.items()})
+            policy.act({k: v[i] for k, v in many.items()}, kind="goal")
 
-    lat1, lat32 = timed(act1, args.repeats), timed(act32, args.repeats)
-    loop = timed(loop32, max(2, args.repeats // 4))
-    with attention(naive_attention):
-        lat1_naive = timed(act1, args.repeats)
-    out = {
-        "preset": args.preset,
-        "threads": args.threads,
-        "width": policy.config.width,
-        "context": policy.config.context,
-        "pretrain_batch": args.batch,
+    q = policy._query("goal", {k: v for k, v in one.items()}, 0, policy._memory_of(0, None))
+    policy.reset()
+    tensors = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)]
+
+    def forward1():
+        with torch.no_grad():
+            policy.model.inpaint(*tensors)
+
+    lat1, fwd1, lat32 = timed(act1, repeats), timed(forward1, repeats), timed(act32, repeats)
+    loop = timed(loop32, max(2, repeats // 4))
+    return {
+        "preset": preset_name,
+        "width": cfg.width,
+        "context": cfg.context,
+        "pretrain_batch": batch,
         "pretrain_sequences_per_s": round(fused, 1),
         "pretrain_sequences_per_s_naive_attention": round(naive, 1),
         "pretrain_ratio_fused_over_naive": round(fused / naive, 3),
+        "train_step_gflop": round(flops / 1e9, 3),
+        "train_gflop_per_s": round(achieved / 1e9, 2),
+        "matmul_gflop_per_s_same_width": round(peak / 1e9, 2),
+        "train_fraction_of_matmul_rate": round(achieved / peak, 3),
         "decision_ms_batch1": round(lat1 * 1e3, 2),
-        "decision_ms_batch1_naive_attention": round(lat1_naive * 1e3, 2),
-        "decision_ratio_batch1_naive_over_fused": round(lat1_naive / lat1, 3),
+        "bare_forward_ms_batch1": round(fwd1 * 1e3, 2),
+        "decision_ratio_act_over_forward": round(lat1 / fwd1, 3),
         "decision_ms_batch32": round(lat32 * 1e3, 2),
         "decision_ms_32_single_calls": round(loop * 1e3, 2),
         "decision_ratio_32_single_over_batched": round(loop / lat32, 3),
     }
-    print(json.dumps(out, indent=2))
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--presets", nargs="+", default=["zoo", "paper"], choices=["tiny", "zoo", "paper"])
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--repeats", type=int, default=20)
+    p.add_argument("--paper-repeats", type=int, default=3, help="repeats at the paper's size (seconds per step)")
+    p.add_argument("--batch", type=int, default=64)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    for name in args.presets:
+        repeats = args.paper_repeats if name == "paper" else args.repeats
+        print(json.dumps({"threads": args.threads, **measure(name, args.batch, repeats)}, indent=2), flush=True)
 
 
 if __name__ == "__main__":
