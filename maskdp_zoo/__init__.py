@@ -7,21 +7,47 @@
 Importing this package registers the `maskdp/...` Gymnasium ids (via the `maskdp_envs` package).
 """
 
+import importlib
+
 import maskdp_envs  # noqa: F401  (registers the environments)
-from maskdp_zoo.data import TrajectoryDataset, collect, read_episodes, write_episode
-from maskdp_zoo.evaluation import evaluate
-from maskdp_zoo.hub import list_models
-from maskdp_zoo.models.configs import (
-    ActingConfig,
-    GoalGPTConfig,
-    GoalMLPConfig,
-    GPTConfig,
-    MaskDPConfig,
-    TrainConfig,
-    preset,
-)
-from maskdp_zoo.policies import GPT, GoalGPT, GoalMLP, MaskDP, Policy, from_pretrained
-from maskdp_zoo.training import fit
+
+# The public names, imported on first use (PEP 562), so that `maskdp-zoo --help`, a CLI usage
+# error or `import maskdp_envs` alone do not pay for importing torch.
+_LAZY = {
+    "TrajectoryDataset": "maskdp_zoo.data",
+    "collect": "maskdp_zoo.data",
+    "read_episodes": "maskdp_zoo.data",
+    "write_episode": "maskdp_zoo.data",
+    "evaluate": "maskdp_zoo.evaluation",
+    "list_models": "maskdp_zoo.hub",
+    "ActingConfig": "maskdp_zoo.models.configs",
+    "GoalGPTConfig": "maskdp_zoo.models.configs",
+    "GoalMLPConfig": "maskdp_zoo.models.configs",
+    "GPTConfig": "maskdp_zoo.models.configs",
+    "MaskDPConfig": "maskdp_zoo.models.configs",
+    "TrainConfig": "maskdp_zoo.models.configs",
+    "preset": "maskdp_zoo.models.configs",
+    "GPT": "maskdp_zoo.policies",
+    "GoalGPT": "maskdp_zoo.policies",
+    "GoalMLP": "maskdp_zoo.policies",
+    "MaskDP": "maskdp_zoo.policies",
+    "Policy": "maskdp_zoo.policies",
+    "from_pretrained": "maskdp_zoo.policies",
+    "fit": "maskdp_zoo.training",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'maskdp_zoo' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 __all__ = [

@@ -128,3 +128,12 @@ def test_snapshot_steps_and_conflicting_fields_get_clear_errors(tmp_path, capsys
         )
         == 0
     )
+
+
+def test_parsing_the_command_line_does_not_import_torch():
+    import subprocess
+    import sys
+
+    code = "import sys; from maskdp_zoo.cli import build_parser; build_parser(); print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"  # so --help and usage errors answer at once

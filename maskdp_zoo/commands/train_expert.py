@@ -72,7 +72,7 @@ _HYPER_TYPES = {
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from maskdp_zoo.experts.td3 import TD3Config, config_field_docs
+    from maskdp_zoo.experts.config import TD3Config, config_field_docs
 
     g = p.add_argument_group("run")
     g.add_argument("--task", type=parse_task, help=TASK_HELP + " (required for training)")
@@ -135,8 +135,8 @@ def run(args) -> int:
         return _evaluate_only(args)
     if args.task is None:
         raise ValueError("--task is required for training (e.g. --task walker-walk)")
+    from maskdp_zoo.experts.config import TD3Config
     from maskdp_zoo.experts.export import Exporter
-    from maskdp_zoo.experts.td3 import TD3Config
     from maskdp_zoo.experts.train import RunConfig, default_export_dir, default_run_dir, default_snapshots, train
 
     domain, task = args.task

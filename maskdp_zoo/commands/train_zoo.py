@@ -16,7 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from maskdp_zoo.commands.common import nonnegative_int, parse_device, positive_float, positive_int
-from maskdp_zoo.models.configs import ZOO_STEPS, TrainConfig
+from maskdp_zoo.models.configs import CONFIG_CLASSES, ZOO_STEPS, TrainConfig
 
 
 def step_list(text: str) -> list[int]:
@@ -34,7 +34,8 @@ def step_list(text: str) -> list[int]:
 
 def add_arguments(p):
     from maskdp_envs.tasks import TASKS
-    from maskdp_zoo.zoo.train import MODEL_TYPES
+
+    MODEL_TYPES = tuple(CONFIG_CLASSES)  # the zoo's four model types, without importing torch
 
     p.add_argument("--domain", required=True, choices=list(TASKS))
     p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
