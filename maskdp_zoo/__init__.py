@@ -7,9 +7,8 @@
 Importing this package registers the `maskdp/...` Gymnasium ids (via the `maskdp_envs` package).
 """
 
-import importlib
-
 import maskdp_envs  # noqa: F401  (registers the environments)
+from maskdp_zoo.lazy import lazy_attributes
 
 # The public names, imported on first use (PEP 562), so that `maskdp-zoo --help`, a CLI usage
 # error or `import maskdp_envs` alone do not pay for importing torch.
@@ -37,12 +36,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'maskdp_zoo' has no attribute {name!r}")
+__getattr__ = lazy_attributes("maskdp_zoo", _LAZY, globals())
 
 
 def __dir__():

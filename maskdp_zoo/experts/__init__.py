@@ -1,7 +1,7 @@
 """TD3 experts for the MaskDP tasks: the algorithm (`td3`), the training loop (`train`)
 and `ExpertActor`, which loads an exported expert and acts. Names are imported on first use."""
 
-import importlib
+from maskdp_zoo.lazy import lazy_attributes
 
 _LAZY = {
     "ExpertActor": "maskdp_zoo.experts.actor",
@@ -10,12 +10,6 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'maskdp_zoo.experts' has no attribute {name!r}")
-
+__getattr__ = lazy_attributes("maskdp_zoo.experts", _LAZY, globals())
 
 __all__ = ["ExpertActor", "TD3Agent", "TD3Config"]
