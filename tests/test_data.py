@@ -102,3 +102,20 @@ def test_dataset_windows_pair_each_state_with_its_action(episodes_dir):
 def test_dataset_refuses_mixed_domains(episodes_dir):
     with pytest.raises(ValueError, match="one domain"):
         TrajectoryDataset.from_directories([episodes_dir[("walker", "walk")], episodes_dir[("cheetah", "run")]])
+
+
+def test_rewards_relabelled_from_physics_states_equal_each_tasks_own(tmp_path):
+    from maskdp_envs.relabel import relabel_rewards
+    from maskdp_zoo.data import collect, read_episodes
+
+    episodes = {}
+    for task in ("stand", "walk", "run"):  # the same random actions and starts in each task
+        collect(f"maskdp/walker-{task}-v0", "random", 1, 0.0, 7, tmp_path / task, progress=False)
+        (episodes[task],) = read_episodes(tmp_path / task)
+    physics = episodes["walk"]["physics"]
+    for task, episode in episodes.items():
+        np.testing.assert_array_equal(episode["physics"], physics)  # the tasks differ only in reward
+        np.testing.assert_array_equal(relabel_rewards("walker", task, physics), episode["reward"])
+    assert not np.array_equal(episodes["stand"]["reward"], episodes["run"]["reward"])
+    with pytest.raises(ValueError, match=r"physics states has shape \(1001, 17\); expected \(1001, 18\)"):
+        relabel_rewards("walker", "walk", physics[:, :17])
