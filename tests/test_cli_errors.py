@@ -102,6 +102,8 @@ CASES = [
     ["train-expert", "--task", "walker-walk", "--hidden-sizes", "a,b"],
     ["train-expert", "--task", "walker-walk", "--exploration-noise", "-1"],
     ["train-expert", "--task", "walker-walk", "--snapshot-at", "-5"],
+    ["train-expert", "--task", "walker-walk", "--intrinsic", "rnd"],
+    ["train-expert", "--task", "walker-walk", "--intrinsic", "curiosity"],
     ["train-expert", "--evaluate-only", "--export-dir", "/no/such/dir"],
     ["train-expert", "--evaluate-only", "--export-dir", "checkpoints/td3-walker-walk", "--episodes", "0"],
     # list / top level

@@ -291,3 +291,37 @@ def test_exploration_noise_decays_linearly_from_its_start():
     assert TD3Config.from_dict(TD3Config().to_dict()).exploration_noise_start is None  # older runs load
     with pytest.raises(ValueError, match="exploration_noise_start must be >= 0"):
         TD3Config(exploration_noise_start=-1.0).check()
+
+
+def test_rnd_rewards_what_it_has_not_learned_to_predict():
+    from maskdp_zoo.experts.rnd import RND
+
+    rnd = RND(24, seed=0)
+    seen, new = torch.randn(256, 24), torch.randn(256, 24) * 3 + 5
+    first = rnd.reward(seen).mean()
+    for _ in range(200):
+        last = rnd.reward(seen).mean()
+    assert last < first  # the predictor learns the states it is shown ...
+    assert rnd.reward(new).mean() > last  # ... and others stay rewarding
+    again = RND(24, seed=0)
+    again.load_state_tensors(rnd.state_tensors())
+    assert all(torch.equal(a, b) for a, b in zip(again.state_dict().values(), rnd.state_dict().values()))
+
+
+def test_an_rnd_explorer_records_its_episodes_and_resumes(tmp_path):
+    from maskdp_envs.relabel import relabel_rewards
+    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data.record import EpisodeRecorder
+
+    cfg = {**TINY, "intrinsic": "rnd", "n_step": 1}
+    train(_run(tmp_path, steps=600), cfg, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "episodes"))
+    episodes = read_episodes(tmp_path / "episodes")
+    assert len(episodes) == 6 and all(len(e["observation"]) == 101 for e in episodes)  # 100-step episodes
+    for e in episodes[:2]:  # what is recorded is the task's reward, as its physics states give it
+        np.testing.assert_array_equal(relabel_rewards("walker", "walk", e["physics"]), e["reward"])
+    _, tensors = load_checkpoint(tmp_path / "run")
+    assert any(k.startswith("rnd.") for k in tensors) and any(k.startswith("rnd_optim.") for k in tensors)
+    resumed = train(_run(tmp_path, steps=900), cfg, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "episodes"))
+    assert resumed.step == 900 and len(read_episodes(tmp_path / "episodes")) >= 9
+    with pytest.raises(ValueError, match="needs n_step=1"):
+        TD3Config(intrinsic="rnd").check()

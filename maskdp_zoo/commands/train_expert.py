@@ -68,6 +68,7 @@ _HYPER_TYPES = {
     "episode_steps": int,
     "eval_episodes": int,
     "final_eval_episodes": int,
+    "intrinsic": str,
 }
 
 
@@ -108,6 +109,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--final-eval-episodes x 1000-step measurement does too",
     )
     g.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
+    g.add_argument(
+        "--record-episodes",
+        metavar="DIR",
+        help="also write every training episode to DIR in the ExoRL format (with --intrinsic rnd: "
+        "an explorer's task-free data; rewards can be relabelled for any task of the domain)",
+    )
     g = p.add_argument_group("measure an exported expert")
     g.add_argument(
         "--evaluate-only",
@@ -163,7 +170,12 @@ def run(args) -> int:
     # Refuse bad values before any directory is made (a resume merges them with its checkpoint's).
     TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
     run_cfg.check()
-    result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir))
+    recorder = None
+    if args.record_episodes:
+        from maskdp_zoo.data.record import EpisodeRecorder
+
+        recorder = EpisodeRecorder(args.record_episodes)
+    result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir), recorder=recorder)
     return 130 if result.stopped == "signal" else 0
 
 

@@ -54,6 +54,9 @@ class TD3Config:
     """Deterministic episodes per periodic evaluation."""
     final_eval_episodes: int = 10
     """Deterministic 1000-step episodes of the final measurement written to the model card."""
+    intrinsic: str = "none"
+    """"rnd": learn from Random Network Distillation's exploration reward instead of the task's
+    (an explorer whose episodes make task-free data); needs n_step 1."""
 
     def check(self) -> "TD3Config":
         if not self.hidden_sizes or any(int(h) <= 0 for h in self.hidden_sizes):
@@ -76,6 +79,10 @@ class TD3Config:
         for name in ("learning_starts", "refill_steps", "exploration_decay_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
+        if self.intrinsic not in ("none", "rnd"):
+            raise ValueError(f"intrinsic must be 'none' or 'rnd'; got {self.intrinsic!r}")
+        if self.intrinsic == "rnd" and int(self.n_step) != 1:
+            raise ValueError("intrinsic='rnd' computes each reward at update time and needs n_step=1")
         if not 0.0 < self.discount <= 1.0:
             raise ValueError(f"discount must be in (0, 1]; got {self.discount}")
         if not 0.0 < self.tau <= 1.0:

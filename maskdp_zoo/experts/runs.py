@@ -21,11 +21,12 @@ from maskdp_zoo.training.checkpoint import read_training_state, save_state
 CHECKPOINT_FORMAT = 1
 
 
-def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict, keep: int = 2) -> None:
+def save_checkpoint(run_dir: Path, agent: TD3Agent, scalars: dict, keep: int = 2, extra: dict | None = None) -> None:
     """The run's state at `scalars["step"]`, in the checkpoint format `fit` uses (see
-    `maskdp_zoo.training.checkpoint`): the last `keep` are kept, each sha256-verified."""
+    `maskdp_zoo.training.checkpoint`): the last `keep` are kept, each sha256-verified.
+    `extra` tensors (an explorer's RND) are saved beside the agent's."""
     meta = {"format": CHECKPOINT_FORMAT, **scalars, **agent.state_scalars()}
-    save_state(run_dir, int(scalars["step"]), agent.state_tensors(), meta, keep=keep)
+    save_state(run_dir, int(scalars["step"]), {**agent.state_tensors(), **(extra or {})}, meta, keep=keep)
 
 
 def load_checkpoint(run_dir: Path) -> tuple[dict, dict[str, torch.Tensor]] | None:
@@ -71,6 +72,7 @@ class RunState:
     wall_before: float = 0.0
     last_eval: tuple[float, float] | None = None
     resumed: bool = False
+    tensors: dict | None = None  # the checkpoint's tensors, for what the agent does not hold (RND)
 
 
 def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict | None]:
@@ -121,6 +123,7 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
         wall_before=float(meta["wall_time_s"]),
         last_eval=tuple(meta["last_eval"]) if meta.get("last_eval") else None,
         resumed=True,
+        tensors=tensors,
     )
     return state, meta
 
@@ -182,7 +185,7 @@ def export_meta(run, state: RunState, wall: float, first_command: str, eval_seed
     }
 
 
-def checkpoint(run, state: RunState, episodes: int, wall: float, exporter: Exporter, **stop) -> None:
+def checkpoint(run, state: RunState, episodes: int, wall: float, exporter: Exporter, rnd=None, **stop) -> None:
     spec = task_spec(run.domain, run.task)
     scalars = {
         "step": state.step,
@@ -200,4 +203,4 @@ def checkpoint(run, state: RunState, episodes: int, wall: float, exporter: Expor
         "target_return": stop.get("target_return"),
         **exporter.state(),
     }
-    save_checkpoint(Path(run.run_dir), state.agent, scalars)
+    save_checkpoint(Path(run.run_dir), state.agent, scalars, extra=None if rnd is None else rnd.state_tensors())

@@ -43,6 +43,7 @@ import torch
 
 from maskdp_envs.tasks import check_task
 from maskdp_zoo.experts.export import FINAL_SEED, Exporter, measure_export, task_returns
+from maskdp_zoo.experts.rnd import RND
 from maskdp_zoo.experts.runs import already_done, checkpoint, export_meta, record_session, start
 from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent
 from maskdp_zoo.fileio import append_csv
@@ -132,25 +133,32 @@ class _LineStream:
 
 class _Collector:
     """Steps the training env, resets it after truncation (episode e uses seed derived from
-    (seed, e)) and feeds the replay buffer."""
+    (seed, e)) and feeds the replay buffer; and, given a `recorder`, every transition to it
+    (`recorder.begin(e, obs, info)`, `.step(obs, action, reward, info)`, `.end()`)."""
 
-    def __init__(self, env, replay: NStepReplay, seed: int, episodes: int, episode_steps: int):
+    def __init__(self, env, replay: NStepReplay, seed: int, episodes: int, episode_steps: int, recorder=None):
         self.env, self.replay, self.seed, self.episodes = env, replay, seed, episodes
-        self.episode_steps = episode_steps
+        self.episode_steps, self.recorder = episode_steps, recorder
         self._begin()
 
     def _begin(self) -> None:
-        self.obs, _ = self.env.reset(seed=(self.seed * 100_003 + self.episodes) % 2**31)
+        self.obs, info = self.env.reset(seed=(self.seed * 100_003 + self.episodes) % 2**31)
         self.t = 0
         self.replay.end_episode()
+        if self.recorder is not None:
+            self.recorder.begin(self.episodes, self.obs, info)
 
     def step(self, action: np.ndarray) -> None:
-        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
         self.t += 1
         truncated = truncated or self.t >= self.episode_steps
         self.replay.add(self.obs, action, reward, next_obs, terminated, truncated)
+        if self.recorder is not None:
+            self.recorder.step(next_obs, action, reward, info)
         self.obs = next_obs
         if terminated or truncated:
+            if self.recorder is not None:
+                self.recorder.end()
             self.episodes += 1
             self._begin()
 
@@ -194,6 +202,7 @@ def train(
     log: Callable[[str], None] = print,
     handle_signals: bool = False,
     exporter: Exporter | None = None,
+    recorder=None,
 ) -> TrainResult:
     """Train (or resume) a TD3 expert to `run.steps` env steps; see the module docstring.
 
@@ -221,7 +230,12 @@ def train(
     env, eval_env = DMControlEnv(run.domain, run.task), DMControlEnv(run.domain, run.task)
     capacity = min(cfg.buffer_size, run.steps + cfg.refill_steps + 10)
     replay = NStepReplay(agent.obs_dim, agent.action_dim, capacity, cfg.n_step, cfg.discount)
-    collector = _Collector(env, replay, state.seed, state.episodes, cfg.episode_steps)
+    collector = _Collector(env, replay, state.seed, state.episodes, cfg.episode_steps, recorder)
+    rnd = None
+    if cfg.intrinsic == "rnd":  # an explorer: it learns from RND's reward, not the task's
+        rnd = RND(agent.obs_dim, seed=state.seed)
+        if state.tensors is not None:
+            rnd.load_state_tensors(state.tensors)
 
     def explore(obs: np.ndarray) -> np.ndarray:
         noise = rng.normal(0.0, cfg.exploration_std(state.step), agent.action_dim).astype(np.float32)
@@ -257,7 +271,10 @@ def train(
             state.step += 1
             # 2. learn: one TD3 update per env step
             if state.step > cfg.learning_starts or (state.resumed and len(replay) >= cfg.batch_size):
-                last_metrics = agent.update(replay.sample(cfg.batch_size, agent.generator)) or last_metrics
+                batch = replay.sample(cfg.batch_size, agent.generator)
+                if rnd is not None:  # the reward of each sampled transition, computed now
+                    batch[2] = rnd.reward(batch[4])
+                last_metrics = agent.update(batch) or last_metrics
             if bar is not None:
                 bar.update(1)
             step = state.step
@@ -312,15 +329,16 @@ def train(
                         collector.episodes,
                         wall(),
                         exporter,
+                        rnd,
                         stopped="target",
                         target_return=float(final_returns.mean()),
                     )
                     stopped = "target"
                     break
             if step % run.checkpoint_every == 0 and step < run.steps:
-                checkpoint(run, state, collector.episodes, wall(), exporter)
+                checkpoint(run, state, collector.episodes, wall(), exporter, rnd)
             if signals.caught is not None:
-                checkpoint(run, state, collector.episodes, wall(), exporter)
+                checkpoint(run, state, collector.episodes, wall(), exporter, rnd)
                 stopped = "signal"
                 log(f"signal {signals.caught}: checkpoint written at step {step}; rerun the same command to resume")
                 break
@@ -332,7 +350,7 @@ def train(
         eval_env.close()
 
     if stopped == "steps":
-        checkpoint(run, state, collector.episodes, wall(), exporter, stopped="steps")
+        checkpoint(run, state, collector.episodes, wall(), exporter, rnd, stopped="steps")
         final_returns = exporter.finish(cfg.final_eval_episodes)
         log(
             f"{run.domain}-{run.task}: {state.step} steps; final {cfg.final_eval_episodes}-episode return "
