@@ -325,3 +325,21 @@ def test_an_rnd_explorer_records_its_episodes_and_resumes(tmp_path):
     assert resumed.step == 900 and len(read_episodes(tmp_path / "episodes")) >= 9
     with pytest.raises(ValueError, match="needs n_step=1"):
         TD3Config(intrinsic="rnd").check()
+
+
+def test_quadruped_returns_split_by_start_orientation():
+    from maskdp_zoo.experts.export import QUADRUPED_UPRIGHT, by_orientation
+
+    starts = [np.zeros(78, np.float32) for _ in range(4)]
+    for o, up in zip(starts, (0.9, -0.5, 0.2, -1.0)):
+        o[QUADRUPED_UPRIGHT] = up
+    split = by_orientation(np.array([900.0, 50.0, 800.0, 60.0]), starts)
+    assert split == {
+        "upright": {"episodes": 2, "mean_return": 850.0},
+        "upside_down": {"episodes": 2, "mean_return": 55.0},
+    }
+    assert by_orientation(np.array([10.0]), starts[:1])["upside_down"] == {"episodes": 0, "mean_return": None}
+    import gymnasium as gym
+
+    obs, _ = gym.make("maskdp/quadruped-walk-v0").reset(seed=5)
+    assert obs[QUADRUPED_UPRIGHT] == pytest.approx(-0.92, abs=0.01)  # the card's seed 5: upside down

@@ -47,6 +47,13 @@ def write_model_card(export_dir: str | Path) -> Path:
             lines += [f"On {stack.describe(c['eval_stack'])}.", ""]
         if c.get("eval_returns"):
             lines += ["Per episode: " + ", ".join(f"{r:.1f}" for r in c["eval_returns"]) + ".", ""]
+        if c.get("eval_by_start"):
+            parts = [
+                f"{name.replace('_', ' ')} starts: "
+                + ("none" if v["mean_return"] is None else f"{v['mean_return']:.1f} over {v['episodes']} episodes")
+                for name, v in c["eval_by_start"].items()
+            ]
+            lines += ["By start orientation (torso_upright > 0 at reset, or not): " + "; ".join(parts) + ".", ""]
         target = TARGETS.get((c["domain"], c["task"]))
         if target is not None and c["eval_mean_return"] < target:
             lines += [

@@ -38,9 +38,11 @@ def task_returns(
     seed: int,
     max_steps: int = 1000,
     env=None,
+    starts: list | None = None,
 ) -> np.ndarray:
     """Undiscounted returns of `episodes` episodes of a deterministic policy; episode j
-    starts from `reset(seed=seed + j)` and lasts until truncation or `max_steps` steps."""
+    starts from `reset(seed=seed + j)` and lasts until truncation or `max_steps` steps.
+    A list passed as `starts` receives each episode's first observation."""
     from maskdp_envs.base import DMControlEnv
 
     own = env is None
@@ -49,6 +51,8 @@ def task_returns(
     try:
         for j in range(int(episodes)):
             obs, _ = env.reset(seed=int(seed) + j)
+            if starts is not None:
+                starts.append(obs)
             for _ in range(int(max_steps)):
                 obs, reward, terminated, truncated, _ = env.step(policy(obs))
                 returns[j] += reward
@@ -114,7 +118,11 @@ def measure_export(
             f"{export_dir}: actor sizes ({expert.obs_dim}, {expert.action_dim}) do not match "
             f"{spec.name} ({spec.obs_dim}, {spec.action_dim})"
         )
-    returns = task_returns(expert.act, c["domain"], c["task"], episodes, seed)
+    starts: list = []
+    returns = task_returns(expert.act, c["domain"], c["task"], episodes, seed, starts=starts)
+    c.pop("eval_by_start", None)
+    if c["domain"] == "quadruped":  # its random starts include upside-down ones: report both kinds
+        c["eval_by_start"] = by_orientation(returns, starts)
     c.update(
         eval_mean_return=round(float(returns.mean()), 3),
         eval_std_return=round(float(returns.std()), 3),
@@ -129,6 +137,20 @@ def measure_export(
     write_manifest(export_dir)
     write_model_card(export_dir)
     return returns
+
+
+QUADRUPED_UPRIGHT = 47  # index of torso_upright (the torso z-axis' vertical component) in its observation
+
+
+def by_orientation(returns: np.ndarray, starts: list) -> dict:
+    """Quadruped returns split by how each episode started: upright (torso_upright > 0) or
+    upside down (<= 0), each with its episode count and mean return."""
+    upright = np.array([float(o[QUADRUPED_UPRIGHT]) > 0.0 for o in starts])
+    out = {}
+    for name, rows in (("upright", upright), ("upside_down", ~upright)):
+        r = returns[rows]
+        out[name] = {"episodes": int(rows.sum()), "mean_return": round(float(r.mean()), 3) if r.size else None}
+    return out
 
 
 # ------------------------------------------------------------------------ the run's export
