@@ -30,7 +30,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from maskdp_zoo import __version__
+
     parser = _Parser(prog="maskdp-zoo", description="MaskDP zoo: environments, data, experts and models.")
+    parser.add_argument("--version", action="version", version=f"maskdp-zoo {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     parser.commands = {}
     for name, module_name in COMMANDS.items():
@@ -66,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # name the subcommand, as its own errors do
         parser.commands[args._name].error(f"unrecognized arguments: {' '.join(unknown)}")
     args._argv = [a for a in argv if a != "--debug"]  # the command line as given, for records such as model cards
+    _quiet_known_warnings()
     try:
         _set_threads(args.threads)
         return int(args._run(args) or 0)
@@ -82,6 +86,20 @@ def main(argv: list[str] | None = None) -> int:
             raise
         text = str(err) if isinstance(err, (ValueError, FileNotFoundError)) else f"{type(err).__name__}: {err}"
         return _error(args._name, text)
+
+
+def _quiet_known_warnings() -> None:
+    """Drop third-party warnings the library cannot fix: dm-control's cheetah and quadruped
+    models use MuJoCo's deprecated `settotalmass`, and absl logs that once per env made."""
+    import logging
+    import warnings
+
+    class _DropSetTotalMass(logging.Filter):
+        def filter(self, record: logging.LogRecord) -> bool:
+            return "settotalmass" not in record.getMessage()
+
+    logging.getLogger("absl").addFilter(_DropSetTotalMass())
+    warnings.filterwarnings("ignore", message=".*settotalmass.*")
 
 
 def _set_threads(threads: int) -> None:

@@ -137,3 +137,26 @@ def test_parsing_the_command_line_does_not_import_torch():
     code = "import sys; from maskdp_zoo.cli import build_parser; build_parser(); print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"  # so --help and usage errors answer at once
+
+
+def test_version_an_empty_list_and_no_third_party_noise(tmp_path, monkeypatch, capsys):
+    import subprocess
+    import sys
+
+    from maskdp_zoo import __version__
+    from maskdp_zoo.cli import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0 and capsys.readouterr().out.strip() == f"maskdp-zoo {__version__}"
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    assert main(["list"]) == 1 and "set MASKDP_ZOO_CHECKPOINTS" in capsys.readouterr().err
+    argv = ["eval", "--model", "maskdp-cheetah", "--task", "cheetah-run", "--kind", "goal", "--limit", "1"]
+    run = subprocess.run(
+        [sys.executable, "-m", "maskdp_zoo.cli", *argv, "--seeds", "0", "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in __import__("os").environ.items() if k != "MASKDP_ZOO_CHECKPOINTS"},
+    )
+    assert run.returncode == 0, run.stderr
+    assert "settotalmass" not in run.stderr  # absl's deprecation note, once per cheetah env, is dropped

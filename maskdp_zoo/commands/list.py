@@ -1,8 +1,9 @@
-"""List the bundled checkpoints (name, model type, domain, task)."""
+"""List the bundled checkpoints (name, model type, domain, task); exit code 1 when there are none."""
 
 from __future__ import annotations
 
 import json
+import sys
 
 
 def add_arguments(p):
@@ -15,9 +16,14 @@ def run(args) -> int:
     rows = list_models()
     if args.json:
         print(json.dumps(rows, indent=2))
-        return 0
     if not rows:
-        print(f"no bundled checkpoints in {bundled_dir()}")
+        print(
+            f"maskdp-zoo list: no checkpoints in {bundled_dir()}; set MASKDP_ZOO_CHECKPOINTS to a directory "
+            "holding checkpoint folders (each with config.json)",
+            file=sys.stderr,
+        )
+        return 1
+    if args.json:
         return 0
     print(f"{'name':<32} {'type':<10} {'domain':<10} task")
     for r in rows:
