@@ -102,8 +102,8 @@ def run_benchmark(
         r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
         results.append(r)
         overall.update(n)
-        summary = ", ".join(
-            f"{k}={v['mean'] if not isinstance(v['mean'], list) else 'per-goal'}" for k, v in r["summary"].items()
+        summary = ", ".join(  # the table's precision; per-goal lists are in the JSON and markdown
+            f"{k} {v['mean']:.2f}" for k, v in r["summary"].items() if not isinstance(v["mean"], list)
         )
         line = f"{domain}-{task} {kind}{'' if h is None else f' h={h}'} {r['method']}: {summary}"
         if progress:
