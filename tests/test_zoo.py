@@ -84,11 +84,28 @@ def test_video_is_written_at_the_env_fps(zoo, tmp_path):
     suite = suite_mod.load_suite(zoo / "suites" / "cheetah-run-goal-s0.npz")
     assert info["frames"] == suite.arrays["budget"][0] + 1
     import imageio.v2 as imageio
+    from PIL import Image
 
     frames = imageio.mimread(tmp_path / "v.gif")
-    assert len(frames) == info["frames"] and np.asarray(frames[0]).shape[:2] == (48, 128)
+    assert len(frames) == (info["frames"] + 1) // 2 and np.asarray(frames[0]).shape[:2] == (48, 128)  # every 2nd
+    with Image.open(tmp_path / "v.gif") as gif:  # plays in real time: frames / fps, to within one GIF frame
+        durations = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            durations.append(gif.info["duration"])
+    assert set(durations) == {20} and abs(sum(durations) / 1000 - info["frames"] / 100.0) <= 0.02
     with pytest.raises(ValueError, match=".gif or .mp4"):
         record(policy, "cheetah", "run", "goal", tmp_path / "v.avi")
+
+
+def test_gif_frame_choice_plays_in_real_time():
+    from maskdp_zoo.evaluation.video import gif_frames
+
+    for fps, step, delay in ((40, 2, 5), (100, 2, 2), (50, 1, 2)):  # walker, cheetah, quadruped
+        picked, d = gif_frames(201, fps)
+        assert d == delay and picked == list(range(0, 201, step))
+    picked, d = gif_frames(300, 66.6667)  # no exact step: frames picked by time
+    assert d == 2 and abs(len(picked) * d / 100 - 300 / 66.6667) <= 0.02
 
 
 def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_path):
@@ -396,3 +413,15 @@ def test_a_run_begun_before_seeding_says_its_initial_weights_were_not_seeded(zoo
     out = train_zoo_model("goal-mlp", "cheetah", steps=20, export_root=tmp_path / "b", **kw)
     assert "initial weights: not seeded" in (out / "README.md").read_text()
     assert json.loads((out / "training.json").read_text())["initial_weights_seeded"] is False
+
+
+def test_mp4_without_ffmpeg_names_the_extra(tmp_path, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "imageio_ffmpeg" else real(name, *a)
+    )
+    with pytest.raises(ValueError, match=r"pip install 'maskdp-zoo\[video\]'"):
+        record(None, "cheetah", "run", "goal", tmp_path / "v.mp4")
+    assert not list(tmp_path.iterdir())  # refused before any rollout
