@@ -22,7 +22,7 @@ def bar_chart(
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     methods = list(dict.fromkeys(r["method"] for r in rows))
     width = 0.8 / len(methods)
-    fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(tasks) + 2), 3.6), dpi=110)
+    fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(tasks) + 2), 4.0), dpi=110)
     for j, m in enumerate(methods):
         means, stds = [], []
         for t in tasks:
@@ -36,7 +36,8 @@ def bar_chart(
     ax.set_xticks(np.arange(len(tasks)), [t.replace("-", "\n", 1) for t in tasks], fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, ncol=min(len(methods), 5))
+    # The legend sits in its own row under the axes, so it never covers a bar.
+    ax.legend(fontsize=7, ncol=min(len(methods), 6), loc="upper center", bbox_to_anchor=(0.5, -0.22), frameon=False)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     path = Path(path)
