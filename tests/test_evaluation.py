@@ -145,3 +145,22 @@ def test_comparison_tables_bold_the_best_learned_method_and_check_the_targets():
     assert "multi-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 0 of 1 domains (target" in text
     assert "walker, mean over its tasks: MaskDP (closed) 2.500, Goal-MLP 2.000, Goal-GPT 3.000" in text
     assert "skill prompting" not in text  # no prompt results, no prompt target line
+
+
+def test_iqm_and_stratified_bootstrap_intervals():
+    from maskdp_zoo.evaluation.stats import bootstrap_ci, interval_summary, iqm
+
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 100]) == 4.5  # the middle half: 3, 4, 5, 6
+    assert iqm([7.0]) == 7.0
+    rng = np.random.default_rng(1)
+    strata = [rng.normal(5.0, 1.0, 100), rng.normal(6.0, 1.0, 100)]
+    summary = interval_summary(strata)
+    assert summary == interval_summary(strata)  # a seeded bootstrap: the same scores, the same interval
+    for key in ("iqm", "mean"):
+        low, high = summary[key]["ci95"]
+        assert low < summary[key]["value"] < high and high - low < 0.6
+    assert summary["scores"] == 200
+    # Stratified: a stratum's size never changes, so a constant stratum contributes exactly.
+    assert bootstrap_ci([np.zeros(3), np.ones(1)], np.mean, reps=50) == (0.25, 0.25)
+    with pytest.raises(ValueError, match="at least one score"):
+        bootstrap_ci([np.zeros(3), np.array([])], np.mean)

@@ -22,6 +22,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from maskdp_envs.suite import resolve_suite, suite_name
+from maskdp_zoo.evaluation.stats import interval_summary
 
 
 class RandomPolicy:
@@ -141,6 +142,19 @@ def score(kind: str, entries: list[dict]) -> dict:
     return out
 
 
+def entry_scores(kind: str, entries: list[dict]) -> np.ndarray | None:
+    """One score per entry, the table's metric: the min distance (goal), the mean of the goals'
+    min distances (multigoal), or the return as a fraction of the reference (prompt; None
+    where the suite holds no reference)."""
+    if kind == "goal":
+        return np.array([e["min_distance"] for e in entries])
+    if kind == "multigoal":
+        return np.array([np.mean(e["min_distances"]) for e in entries])
+    if not all("reference_return" in e and e["reference_return"] > 0 for e in entries):
+        return None
+    return np.array([e["return"] / e["reference_return"] for e in entries])
+
+
 def evaluate(
     policy,
     task: str,
@@ -156,7 +170,7 @@ def evaluate(
     for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1."""
     domain, _, task_name = task.partition("-")
-    per_seed = {}
+    per_seed, strata = {}, []
     for s in seeds:
         run = run_suite(
             policy,
@@ -170,6 +184,9 @@ def evaluate(
             progress=progress,
             start=start,
         )
+        scores = entry_scores(kind, run["entries"])
+        if scores is not None:
+            strata.append(scores)
         per_seed[int(s)] = {
             **score(kind, run["entries"]),
             "episodes": len(run["entries"]),
@@ -189,4 +206,6 @@ def evaluate(
         "start": int(start),
         "per_seed": per_seed,
         "summary": summary,
+        # IQM and mean over every (seed, entry) score, with 95% stratified-bootstrap intervals
+        "intervals": interval_summary(strata) if len(strata) == len(seeds) else None,
     }
