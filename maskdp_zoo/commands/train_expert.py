@@ -68,6 +68,7 @@ _HYPER_TYPES = {
     "episode_steps": int,
     "eval_episodes": int,
     "final_eval_episodes": int,
+    "update_every": int,
     "intrinsic": str,
 }
 

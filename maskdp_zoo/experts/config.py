@@ -54,6 +54,9 @@ class TD3Config:
     """Deterministic episodes per periodic evaluation."""
     final_eval_episodes: int = 10
     """Deterministic 1000-step episodes of the final measurement written to the model card."""
+    update_every: int = 1
+    """One TD3 update every this many env steps (1: one per step, the default; ExoRL's
+    explorers use 2). Larger values collect data faster at a lower update-to-data ratio."""
     intrinsic: str = "none"
     """"rnd": learn from Random Network Distillation's exploration reward instead of the task's
     (an explorer whose episodes make task-free data); needs n_step 1."""
@@ -65,6 +68,7 @@ class TD3Config:
             "batch_size",
             "n_step",
             "policy_delay",
+            "update_every",
             "buffer_size",
             "episode_steps",
             "eval_episodes",

@@ -17,7 +17,8 @@ Speed notes (one CPU thread, batch 256; measured, see the model cards): the two 
 are two separate MLPs, because one batched `bmm` over stacked weights measured slower
 than two plain `addmm` chains with MKL; the actor loss uses Q1 only and runs with the
 critic's parameters frozen, so its backward pass computes no critic weight gradients;
-target updates are one fused `_foreach_lerp_` per network.
+target updates are one fused `_foreach_lerp_` per network; both Adams are torch's fused
+kernel.
 """
 
 from __future__ import annotations
@@ -155,8 +156,9 @@ class TD3Agent:
         self.critic = TwinCritic(obs_dim, action_dim, config.hidden_sizes)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_optim = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr)
-        self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr)
+        # fused: one kernel per step for all tensors (measured 10-15% off the update on CPU)
+        self.actor_optim = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
+        self.critic_optim = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr, fused=True)
         self.generator = torch.Generator().manual_seed(seed)  # batch indices and target noise
         self.num_updates = 0
         self._pairs = [

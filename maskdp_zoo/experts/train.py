@@ -269,8 +269,9 @@ def train(
                 action = explore(collector.obs)
             collector.step(action)
             state.step += 1
-            # 2. learn: one TD3 update per env step
-            if state.step > cfg.learning_starts or (state.resumed and len(replay) >= cfg.batch_size):
+            # 2. learn: one TD3 update every `update_every` env steps (default: every step)
+            learning = state.step > cfg.learning_starts or (state.resumed and len(replay) >= cfg.batch_size)
+            if learning and state.step % cfg.update_every == 0:
                 batch = replay.sample(cfg.batch_size, agent.generator)
                 if rnd is not None:  # the reward of each sampled transition, computed now
                     batch[2] = rnd.reward(batch[4])
