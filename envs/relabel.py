@@ -4,6 +4,8 @@ rewards alike."""
 
 from __future__ import annotations
 
+from typing import Sequence
+
 import numpy as np
 
 from maskdp_envs.tasks import task_spec
@@ -14,21 +16,34 @@ def relabel_rewards(domain: str, task: str, physics) -> np.ndarray:
     the reset state first): float32 [T+1, 1], 0 for the reset row, then the task's reward in
     each later state. It equals the reward the env gave when the states were recorded:
     dm-control's rewards here depend on positions and velocities only."""
+    return relabel_tasks(domain, [task], physics)[task]
+
+
+def relabel_tasks(domain: str, tasks: Sequence[str], physics) -> dict[str, np.ndarray]:
+    """`relabel_rewards` for several tasks of one domain in one pass over the states (each
+    state is restored once): {task: float32 [T+1, 1]}."""
     from maskdp_envs.base import DMControlEnv, check_array
 
-    spec = task_spec(domain, task)
+    tasks = list(dict.fromkeys(tasks))
+    if not tasks:
+        raise ValueError("relabel_tasks needs at least one task")
+    specs = [task_spec(domain, t) for t in tasks]
     physics = np.asarray(physics, dtype=np.float64)
+    dim = specs[0].physics_dim
     if physics.ndim != 2 or len(physics) < 1:
-        raise ValueError(f"physics must be [T+1, {spec.physics_dim}] states of an episode; got shape {physics.shape}")
-    check_array("physics states", physics, (len(physics), spec.physics_dim), f" for {spec.name}")
-    env = DMControlEnv(domain, task)
+        raise ValueError(f"physics must be [T+1, {dim}] states of an episode; got shape {physics.shape}")
+    check_array("physics states", physics, (len(physics), dim), f" for {specs[0].name}")
+    envs = [DMControlEnv(domain, t) for t in tasks]
     try:
-        sim, task_obj = env.physics, env._dm.task
-        rewards = np.zeros((len(physics), 1), np.float32)
-        for t in range(1, len(physics)):
+        sim = envs[0].physics  # one domain, one model: every task's reward reads the same physics
+        task_objs = [env._dm.task for env in envs]
+        rewards = {t: np.zeros((len(physics), 1), np.float32) for t in tasks}
+        for i in range(1, len(physics)):
             with sim.reset_context():
-                sim.set_state(physics[t])
-            rewards[t, 0] = task_obj.get_reward(sim)
+                sim.set_state(physics[i])
+            for t, obj in zip(tasks, task_objs):
+                rewards[t][i, 0] = obj.get_reward(sim)
     finally:
-        env.close()
+        for env in envs:
+            env.close()
     return rewards

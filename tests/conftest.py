@@ -69,3 +69,21 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def exploratory_recipe():
+    """A tiny exploratory recipe: three 200-step RND-explorer episodes and one random episode."""
+    from maskdp_zoo.data.exploratory import ExploratoryRecipe
+
+    return ExploratoryRecipe(rnd_steps=600, random_episodes=1, update_every=4, learning_starts=300, episode_steps=200)
+
+
+@pytest.fixture(scope="session")
+def exploratory_root(tmp_path_factory, exploratory_recipe):
+    """Walker's exploratory datasets built with `exploratory_recipe`, relabelled for every task."""
+    from maskdp_zoo.data.exploratory import build_exploratory
+
+    root = tmp_path_factory.mktemp("exploratory")
+    build_exploratory("walker", root=root, recipe=exploratory_recipe, progress=False, log=lambda s: None)
+    return root

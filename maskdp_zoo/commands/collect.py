@@ -5,6 +5,7 @@ Two uses:
   # the zoo's datasets, rebuilt deterministically from the committed experts
   maskdp-zoo collect --task walker --dataset near-expert        # all walker tasks
   maskdp-zoo collect --task walker-walk --dataset heldout --episodes 20
+  maskdp-zoo collect --task walker --dataset exploratory        # offline-RL data, every task
 
   # any policy, anywhere
   maskdp-zoo collect --task walker-walk --policy random --episodes 10 --out data/walker-walk-random
@@ -25,7 +26,7 @@ def add_arguments(p):
     p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
     p.add_argument(
         "--dataset",
-        choices=["near-expert", "heldout", "mixed"],
+        choices=["near-expert", "heldout", "mixed", "exploratory"],
         help="build one of the zoo's datasets from the committed expert",
     )
     p.add_argument(
@@ -62,7 +63,11 @@ def run(args) -> int:
 
     t0 = time.time()
     if args.dataset:
+        built = set()
         for domain, task in args.task:
+            if args.dataset == "exploratory" and domain in built:
+                continue  # one build writes every task of the domain
+            built.add(domain)
             out = build_dataset(domain, task, args.dataset, episodes=args.episodes, root=args.root)
             print(
                 json.dumps(

@@ -4,7 +4,9 @@
   (the paper's training data);
 - ``heldout``: the same policy and noise from other seeds; never trained on, suites come from it;
 - ``mixed``: rollouts of the expert's training snapshots (with the same noise) and of a
-  uniform random policy, in equal shares; the shares are recorded in the metadata.
+  uniform random policy, in equal shares; the shares are recorded in the metadata;
+- ``exploratory``: task-free, low-return data for offline RL (an RND explorer plus random
+  actions), relabelled for each task; see `maskdp_zoo.data.exploratory`.
 
 Each lands in `<root>/<domain>-<task>/<recipe>/` (root: `$MASKDP_ZOO_DATA`, else
 `~/.cache/maskdp-zoo/datasets`) with a `metadata.json`. Episode e of a recipe is reset with
@@ -30,7 +32,7 @@ from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
 
-RECIPES = ("near-expert", "heldout", "mixed")
+RECIPES = ("near-expert", "heldout", "mixed", "exploratory")
 SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000}
 DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200}
 ACTION_NOISE = 0.2
@@ -74,8 +76,18 @@ def _single_thread():
 def build_dataset(
     domain: str, task: str, recipe: str, episodes: int | None = None, root=None, progress: bool = True
 ) -> Path:
-    """Rebuild one dataset; returns its directory."""
+    """Rebuild one dataset; returns its directory. ``exploratory`` builds every task of the
+    domain at once (one collection, relabelled per task)."""
     from maskdp_zoo.experts.actor import ExpertActor
+
+    if recipe == "exploratory":
+        from maskdp_zoo.data.exploratory import build_exploratory
+
+        check_task(domain, task)
+        if episodes is not None:
+            raise ValueError("the exploratory recipe is sized by its explorer steps, not --episodes")
+        build_exploratory(domain, root=root, progress=progress)
+        return dataset_dir(domain, task, recipe, root)
 
     out = dataset_dir(domain, task, recipe, root)
     episodes = DEFAULT_EPISODES[recipe] if episodes is None else int(episodes)
