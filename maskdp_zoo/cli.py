@@ -15,8 +15,10 @@ COMMANDS = {
     "eval": "maskdp_zoo.commands.eval",
     "collect": "maskdp_zoo.commands.collect",
     "suites": "maskdp_zoo.commands.suites",
+    "export": "maskdp_zoo.commands.export",
     "train-expert": "maskdp_zoo.commands.train_expert",
     "train-zoo": "maskdp_zoo.commands.train_zoo",
+    "finetune": "maskdp_zoo.commands.finetune",
     "benchmark": "maskdp_zoo.commands.benchmark",
     "video": "maskdp_zoo.commands.video",
 }

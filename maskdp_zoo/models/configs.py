@@ -205,6 +205,56 @@ class GPTConfig(ModelConfig):
     depth: int = 3
 
 
+OBJECTIVES = ("td3", "td3+bc", "bc")
+NETWORKS = ("transformer", "mlp")
+INITS = ("maskdp", "gpt", "scratch")
+
+
+@dataclass
+class OfflineTD3Config(ModelConfig):
+    """An actor-critic finetuned for one task by offline RL (the paper's Sec. 3, "MaskDP for
+    offline RL"). `network="transformer"`: causal-attention trunks, initialised from a
+    pretrained MaskDP encoder, a pretrained GPT, or at random (`init`); the actor reads the
+    last `context` states, the twin critics the last `context` (state, action) pairs.
+    `network="mlp"`: the 2x`width` MLPs of TD3 on the current state only (context 1)."""
+
+    model_type: str = "offline-td3"
+    task: str = ""
+    network: str = "transformer"
+    init: str = "scratch"
+    source: str = ""  # the pretrained checkpoint the trunks started from ("" for scratch and MLPs)
+    context: int = 4
+    width: int = 64
+    depth: int = 2
+    objective: str = "td3"
+    """"td3": offline TD3; "td3+bc": TD3 with TD3+BC's behaviour-cloning term (Fujimoto & Gu,
+    2021); "bc": behaviour cloning of the data's actions, no critic."""
+    bc_alpha: float = 2.5  # TD3+BC: lambda = bc_alpha / mean |Q|
+    discount: float = 0.99
+    tau: float = 0.005
+    policy_noise: float = 0.2
+    noise_clip: float = 0.5
+    policy_delay: int = 2
+
+    def __post_init__(self):
+        super().__post_init__()
+        for name, allowed in (("network", NETWORKS), ("init", INITS), ("objective", OBJECTIVES)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}; got {getattr(self, name)!r}")
+        if self.network == "mlp" and (self.init != "scratch" or self.context != 1):
+            raise ValueError(
+                f"an MLP actor-critic starts from scratch with context 1; got init={self.init!r}, "
+                f"context={self.context}"
+            )
+        if not 0.0 < self.discount <= 1.0 or not 0.0 < self.tau <= 1.0:
+            raise ValueError(f"discount and tau must lie in (0, 1]; got {self.discount}, {self.tau}")
+        if self.policy_delay < 1 or self.policy_noise < 0 or self.noise_clip < 0 or self.bc_alpha < 0:
+            raise ValueError(
+                "need policy_delay >= 1 and policy_noise, noise_clip, bc_alpha >= 0; got "
+                f"{self.policy_delay}, {self.policy_noise}, {self.noise_clip}, {self.bc_alpha}"
+            )
+
+
 CONFIGS = {c.model_type: c for c in (MaskDPConfig(), GoalMLPConfig(), GoalGPTConfig(), GPTConfig())}
 CONFIG_CLASSES = {k: type(v) for k, v in CONFIGS.items()}
 
@@ -239,6 +289,7 @@ _PRESETS = {
         "goal-mlp": dict(width=256, depth=4, context=32, multigoal_slack=5),
         "goal-gpt": dict(width=64, context=32, depth=3, heads=4, multigoal_slack=5),
         "gpt": dict(width=64, context=32, depth=3, heads=4),
+        "offline-td3": dict(width=64, context=4, depth=2, heads=4),  # MaskDP's zoo encoder
     },
     "paper": {
         "maskdp": dict(
@@ -255,27 +306,31 @@ _PRESETS = {
         "goal-mlp": dict(width=1024, depth=5, context=64, multigoal_slack=5),
         "goal-gpt": dict(width=256, context=64, depth=5, heads=4, multigoal_slack=5),
         "gpt": dict(width=256, context=64, depth=5, heads=4),
+        "offline-td3": dict(width=256, context=4, depth=3, heads=4),  # MaskDP's paper encoder
     },
     "tiny": {
         "maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),
         "goal-mlp": dict(width=64, depth=2, context=16),
         "goal-gpt": dict(width=32, context=16, depth=1, heads=2),
         "gpt": dict(width=32, context=16, depth=1, heads=2),
+        "offline-td3": dict(width=32, context=3, depth=1, heads=2),
     },
 }
+# every config class `preset` builds: the zoo's four (CONFIG_CLASSES) and the offline-RL finetune
+PRESET_CLASSES = {**CONFIG_CLASSES, "offline-td3": OfflineTD3Config}
 
 
 def preset(model_type: str, name: str = "zoo", **fields) -> ModelConfig:
     """A config of the named scale ("zoo", "paper", "tiny"), with `fields` overriding; acting
     fields (`ACTING_FIELDS`) may be given flat, e.g. `preset("maskdp", "tiny", goal_history=4)`."""
-    if model_type not in CONFIG_CLASSES:
-        raise ValueError(f"unknown model_type {model_type!r}; expected one of {sorted(CONFIG_CLASSES)}")
+    if model_type not in PRESET_CLASSES:
+        raise ValueError(f"unknown model_type {model_type!r}; expected one of {sorted(PRESET_CLASSES)}")
     if name not in _PRESETS:
         raise ValueError(f"unknown preset {name!r}; expected one of {sorted(_PRESETS)}")
     merged = {**_PRESETS[name][model_type], **fields}
     acting = dataclasses.asdict(merged.pop("acting", ActingConfig()))
     acting.update({k: merged.pop(k) for k in ACTING_FIELDS if k in merged})
-    cls = CONFIG_CLASSES[model_type]
+    cls = PRESET_CLASSES[model_type]
     unknown = sorted(set(merged) - set(cls.__dataclass_fields__))
     if unknown:
         raise ValueError(f"unknown field(s) {unknown} for {model_type}; known: {sorted(cls.__dataclass_fields__)}")
@@ -327,6 +382,7 @@ __all__ = [
     "ZOO_STEPS",
     "preset",
     "CONFIG_CLASSES",
+    "OfflineTD3Config",
     "MASK_RATIOS",
     "ACTING_FIELDS",
 ]

@@ -6,8 +6,15 @@ from maskdp_zoo import hub
 from maskdp_zoo.policies.base import Policy
 from maskdp_zoo.policies.baselines import GPT, GoalGPT, GoalMLP
 from maskdp_zoo.policies.maskdp import MaskDP
+from maskdp_zoo.policies.offline import OfflineTD3
 
-POLICY_CLASSES: dict[str, type[Policy]] = {"maskdp": MaskDP, "goal-mlp": GoalMLP, "goal-gpt": GoalGPT, "gpt": GPT}
+POLICY_CLASSES: dict[str, type[Policy]] = {
+    "maskdp": MaskDP,
+    "goal-mlp": GoalMLP,
+    "goal-gpt": GoalGPT,
+    "gpt": GPT,
+    "offline-td3": OfflineTD3,
+}
 
 
 def from_pretrained(name_or_path, **overrides):
@@ -32,4 +39,4 @@ def from_pretrained(name_or_path, **overrides):
     return POLICY_CLASSES[model_type].from_pretrained(directory, **overrides)
 
 
-__all__ = ["Policy", "MaskDP", "GoalMLP", "GoalGPT", "GPT", "POLICY_CLASSES", "from_pretrained"]
+__all__ = ["Policy", "MaskDP", "GoalMLP", "GoalGPT", "GPT", "OfflineTD3", "POLICY_CLASSES", "from_pretrained"]

@@ -163,6 +163,7 @@ def fit(
         dynamic_ncols=True,
     )
     start = time.perf_counter()
+    after_step = getattr(policy, "after_optimizer_step", None)
     try:
         while step < cfg.steps:
             batch = _shard(policy.sample_batch(dataset, cfg.batch_size, rng), rank, world, cfg.batch_size, device)
@@ -171,6 +172,8 @@ def fit(
             loss.backward()
             check_finite(step + 1, loss, policy, run_dir)
             optimizer.step()
+            if after_step is not None:
+                after_step()  # e.g. target networks following the trained ones (offline TD3)
             step += 1
             for k, v in {"n": 1.0, **logs}.items():
                 accum[k] = accum.get(k, 0.0) + float(v)

@@ -1,0 +1,164 @@
+"""Offline RL on walker's exploratory data: MaskDP-pretrained, GPT-pretrained and scratch
+transformers against the MLP agents (offline TD3, TD3+BC, BC), at equal gradient steps and
+batch, over seeds, with the committed expert's return and the data's own beside them.
+
+    maskdp-zoo collect --task walker --dataset exploratory              # the data, once
+    python benchmarks/offline_rl.py                                     # train what is missing, then report
+    python benchmarks/offline_rl.py --shard 0/2 & python benchmarks/offline_rl.py --shard 1/2   # both cores
+    python benchmarks/offline_rl.py --report-only                       # the table and curves so far
+
+Every run is `maskdp_zoo.zoo.finetune.finetune` (resumable; see `maskdp-zoo finetune`), in
+runs/offline/<domain>-<task>/<method>/seed-<s>/. The report lists, per task and method, the
+return at the last step every finished seed reached (mean ± std over seeds, and the seeds
+counted), and draws one learning-curve panel per task to --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from maskdp_zoo.fileio import read_csv
+from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, finetune, load_data, run_dir_of
+
+
+def grid(tasks, methods, seeds):
+    """Seed-major order, so a partial grid covers every task and method first."""
+    return [(seed, task, method) for seed in seeds for task in tasks for method in methods]
+
+
+def curves(run_root, domain, task, method, seeds):
+    out = {}
+    for seed in seeds:
+        rows = read_csv(run_dir_of(run_root, domain, task, method, seed) / "returns.csv")
+        if rows:
+            out[seed] = {int(r["step"]): float(r["mean_return"]) for r in rows}
+    return out
+
+
+def report(args, tasks) -> dict:
+    summary = {}
+    for domain, task in tasks:
+        meta = {}
+        try:
+            _, meta = load_data(domain, task, args.data_root)
+        except FileNotFoundError:
+            pass
+        rows = {}
+        for method in args.methods:
+            c = curves(args.run_root, domain, task, method, args.seeds)
+            if not c:
+                continue
+            step = min(max(v) for v in c.values())  # the last step every seed reached
+            finals = [v[step] for v in c.values() if step in v]
+            rows[method] = {
+                "step": step,
+                "mean": round(float(np.mean(finals)), 1),
+                "std": round(float(np.std(finals)), 1),
+                "seeds": len(finals),
+                "curves": c,
+            }
+        summary[f"{domain}-{task}"] = {
+            "methods": rows,
+            "expert_return": meta.get("expert_return", {}).get(task),
+            "data_mean_return": meta.get("mean_return", {}).get(task, {}).get("all"),
+        }
+    print("| task | method | gradient steps | return (mean ± std over seeds) | seeds |")
+    print("|---|---|---|---|---|")
+    for name, s in summary.items():
+        for method, r in s["methods"].items():
+            print(f"| {name} | {method} | {r['step']:,} | {r['mean']:.1f} ± {r['std']:.1f} | {r['seeds']} |")
+        print(f"| {name} | the data's episodes | - | {s['data_mean_return']} | - |")
+        print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - |")
+    return summary
+
+
+def plot(summary, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(summary), figsize=(4.2 * len(summary), 3.4), squeeze=False)
+    for ax, (name, s) in zip(axes[0], summary.items()):
+        for method, r in s["methods"].items():
+            steps = sorted(set.intersection(*(set(v) for v in r["curves"].values())))
+            vals = np.array([[v[t] for t in steps] for v in r["curves"].values()])
+            ax.plot(steps, vals.mean(0), marker="o", ms=3, label=method)
+            if len(vals) > 1:
+                ax.fill_between(steps, vals.min(0), vals.max(0), alpha=0.15)
+        if s["expert_return"] is not None:
+            ax.axhline(s["expert_return"], color="k", ls="--", lw=1, label="TD3 expert")
+        ax.set_title(name)
+        ax.set_xlabel("gradient steps")
+        ax.set_ylabel("return")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7), frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "offline_rl.png"
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--tasks", nargs="+", default=["walker-walk", "walker-run", "walker-stand"])
+    # this order splits the slow transformer runs evenly over --shard 0/2 and 1/2
+    order = ["maskdp", "gpt", "mlp-td3", "mlp-bc", "scratch", "mlp-td3+bc"]
+    p.add_argument("--methods", nargs="+", default=order, choices=list(METHODS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    d = FinetuneRecipe()
+    p.add_argument("--steps", type=int, default=d.steps)
+    p.add_argument("--batch-size", type=int, default=d.batch_size)
+    p.add_argument("--eval-every", type=int, default=d.eval_every)
+    p.add_argument("--episodes", type=int, default=d.episodes)
+    p.add_argument("--context", type=int, default=d.context)
+    p.add_argument("--run-root", default="runs/offline")
+    p.add_argument("--data-root", default=None)
+    p.add_argument("--shard", default="0/1", help="i/n: train every n-th run of the grid, starting at i")
+    p.add_argument("--report-only", action="store_true")
+    p.add_argument("--out", default="docs/offline_rl")
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    import torch
+
+    torch.set_num_threads(args.threads)
+    tasks = [tuple(t.split("-", 1)) for t in args.tasks]
+    recipe = FinetuneRecipe(args.steps, args.batch_size, args.eval_every, args.episodes, args.context)
+    if not args.report_only:
+        i, n = (int(x) for x in args.shard.split("/"))
+        data = {}
+        for k, (seed, (domain, task), method) in enumerate(grid(tasks, args.methods, args.seeds)):
+            if k % n != i:
+                continue
+            if (domain, task) not in data:
+                data[(domain, task)] = load_data(domain, task, args.data_root)[0]
+            out = finetune(
+                method, domain, task, seed, recipe, args.run_root, dataset=data[(domain, task)], progress=False
+            )
+            step, mean, std = out["curve"][-1]
+            print(
+                json.dumps(
+                    {
+                        "task": f"{domain}-{task}",
+                        "method": method,
+                        "seed": seed,
+                        "step": step,
+                        "return_mean": mean,
+                        "return_std": std,
+                    }
+                ),
+                flush=True,
+            )
+    summary = report(args, tasks)
+    if any(s["methods"] for s in summary.values()):
+        print("curves:", plot(summary, Path(args.out)))
+        Path(args.out, "offline_rl.json").write_text(json.dumps(summary, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

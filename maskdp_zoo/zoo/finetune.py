@@ -1,0 +1,221 @@
+"""Offline RL on a domain's ``exploratory`` data: one method, task and seed per run.
+
+Methods (every one trained by `fit` at the same batch and steps):
+
+- ``maskdp``: the transformer actor-critic with trunks from the bundled ``maskdp-<domain>``
+  encoder, attention causal, trained by offline TD3;
+- ``gpt``: the same from the bundled ``gpt-<domain>`` transformer;
+- ``scratch``: MaskDP's encoder architecture at random initialisation;
+- ``mlp-td3``, ``mlp-td3+bc``, ``mlp-bc``: the 2x256 MLP agents a user would pick instead
+  (offline TD3 is ExoRL's best on such data; TD3+BC; behaviour cloning).
+
+A run lives in ``<run_root>/<domain>-<task>/<method>/seed-<seed>/``: `fit`'s log, checkpoints
+and snapshots, and ``returns.csv`` with the return of each snapshot over `episodes` episodes
+(seeds `EVAL_SEED` + j). Rerunning resumes training exactly and evaluates what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc")
+TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
+EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
+
+
+@dataclass
+class FinetuneRecipe:
+    steps: int = 20_000
+    batch_size: int = 64
+    eval_every: int = 5_000
+    episodes: int = 10
+    context: int = 4
+
+    def check(self) -> "FinetuneRecipe":
+        for k, v in asdict(self).items():
+            if int(v) < 1:
+                raise ValueError(f"{k} must be >= 1; got {v}")
+        return self
+
+
+def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int = 0):
+    """The untrained policy of `method` (heads and scratch trunks initialised from `seed`)."""
+    import torch
+
+    from maskdp_zoo.models.configs import OfflineTD3Config
+    from maskdp_zoo.policies.offline import OfflineTD3
+
+    if method not in METHODS:
+        raise ValueError(f"unknown offline-RL method {method!r}; expected one of {list(METHODS)}")
+    torch.manual_seed(seed)
+    if method in ("maskdp", "gpt"):
+        return OfflineTD3.from_source(f"{method}-{domain}", task, domain=domain, context=context)
+    if method == "scratch":
+        src = json.loads(_bundled(f"maskdp-{domain}").read_text())
+        return OfflineTD3.from_source(
+            None,
+            task,
+            domain=domain,
+            context=context,
+            width=src["width"],
+            heads=src["heads"],
+            depth=src["encoder_depth"],
+        )
+    from maskdp_envs.tasks import task_spec
+
+    spec = task_spec(domain, task)
+    objective = method.removeprefix("mlp-")
+    return OfflineTD3(
+        OfflineTD3Config(
+            domain=domain,
+            task=task,
+            obs_dim=spec.obs_dim,
+            action_dim=spec.action_dim,
+            network="mlp",
+            context=1,
+            width=256,
+            objective=objective,
+        )
+    )
+
+
+def _bundled(name: str) -> Path:
+    from maskdp_zoo.hub import bundled_dir
+
+    return bundled_dir() / name / "config.json"
+
+
+def run_dir_of(run_root, domain: str, task: str, method: str, seed: int) -> Path:
+    return Path(run_root) / f"{domain}-{task}" / method / f"seed-{seed}"
+
+
+def load_data(domain: str, task: str, data_root=None):
+    from maskdp_zoo.data import TrajectoryDataset, read_episodes, read_metadata
+    from maskdp_zoo.data.recipes import dataset_dir
+
+    path = dataset_dir(domain, task, "exploratory", data_root)
+    if not (path / "metadata.json").exists():
+        raise FileNotFoundError(
+            f"no exploratory dataset at {path}; build it with "
+            f"`maskdp-zoo collect --task {domain} --dataset exploratory`"
+        )
+    return TrajectoryDataset(read_episodes(path)), read_metadata(path)
+
+
+def finetune(
+    method: str,
+    domain: str,
+    task: str,
+    seed: int = 0,
+    recipe: FinetuneRecipe | None = None,
+    run_root="runs/offline",
+    data_root=None,
+    dataset=None,
+    progress: bool = True,
+) -> dict:
+    """Train (or finish) one run and evaluate its snapshots; returns {"curve": [(step, mean,
+    std)], "run_dir", "policy"}."""
+    from maskdp_zoo.evaluation.returns import episode_returns
+    from maskdp_zoo.fileio import append_csv, read_csv
+    from maskdp_zoo.policies.offline import OfflineTD3
+
+    recipe = (recipe or FinetuneRecipe()).check()
+    run_dir = run_dir_of(run_root, domain, task, method, seed)
+    if dataset is None:
+        dataset, meta = load_data(domain, task, data_root)
+    else:
+        from maskdp_zoo.data import read_metadata
+        from maskdp_zoo.data.recipes import dataset_dir
+
+        meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
+    policy = make_policy(method, domain, task, recipe.context, seed)
+    snapshots = list(range(recipe.eval_every, recipe.steps + 1, recipe.eval_every))
+    policy.fit(
+        dataset,
+        steps=recipe.steps,
+        batch_size=recipe.batch_size,
+        lr=MLP_LR if method.startswith("mlp") else TRANSFORMER_LR,
+        seed=seed,
+        run_dir=run_dir,
+        checkpoint_every=min(recipe.eval_every, 2_500),
+        snapshot_at=snapshots,
+        progress=progress,
+    )
+    csv = run_dir / "returns.csv"
+    done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
+    for step in [0, *snapshots]:
+        if step in done:
+            continue
+        snap = make_policy(method, domain, task, recipe.context, seed) if step == 0 else None
+        if snap is None:
+            snap = OfflineTD3.from_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
+        elif bool((snap.state_std == 1).all()):
+            snap.set_normalization(dataset.state_stats())  # as fit does before its first step
+        r = episode_returns(snap, domain, task, recipe.episodes, EVAL_SEED)
+        append_csv(
+            csv,
+            {
+                "step": step,
+                "mean_return": round(float(r.mean()), 2),
+                "std_return": round(float(r.std()), 2),
+                "returns": " ".join(f"{x:.2f}" for x in r),
+            },
+        )
+    rows = sorted(read_csv(csv), key=lambda r: int(r["step"]))
+    return {
+        "curve": [(int(r["step"]), float(r["mean_return"]), float(r["std_return"])) for r in rows],
+        "returns": {int(r["step"]): [float(x) for x in r["returns"].split()] for r in rows},
+        "run_dir": str(run_dir),
+        "policy": policy,
+        "data_meta": meta,
+    }
+
+
+def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dict:
+    """Save a finished run's policy in fp16 with a model card; the card's return is measured
+    on the saved fp16 weights (seeds `EVAL_SEED` + j), beside the fp32 curve."""
+    import torch
+
+    from maskdp_envs import stack
+    from maskdp_zoo.evaluation.returns import episode_returns
+    from maskdp_zoo.policies.offline import OfflineTD3
+
+    policy = result["policy"]
+    cfg = policy.config
+    policy.save_dtype = torch.float16
+    policy.save_pretrained(out_dir)
+    saved = OfflineTD3.from_pretrained(out_dir)
+    r = episode_returns(saved, cfg.domain, cfg.task, episodes, EVAL_SEED)
+    meta = result["data_meta"]
+    curve = "\n".join(f"| {s:,} | {m:.1f} ± {sd:.1f} |" for s, m, sd in result["curve"])
+    method = result["run_dir"].split("/")[-2]
+    card = f"""# {method} offline-RL actor for {cfg.domain}-{cfg.task}
+
+An `OfflineTD3` policy ({cfg.network}, {cfg.objective}; trunks from `{cfg.source or "random init"}`),
+trained offline on the `{cfg.domain}-{cfg.task}` exploratory dataset
+({meta.get("transitions")} transitions; its mean episode return for this task is
+{meta.get("mean_return", {}).get(cfg.task, {}).get("all")}; the committed expert's is
+{meta.get("expert_return", {}).get(cfg.task)}).
+
+```python
+policy = maskdp_zoo.from_pretrained("<this directory>")
+obs, _ = env.reset(seed=0); policy.reset()
+action = policy.act(obs)
+```
+
+Return of these fp16 weights over {episodes} episodes (reset seeds {EVAL_SEED}+j):
+**{r.mean():.1f} ± {r.std():.1f}**.
+
+Learning curve (fp32, same episodes):
+
+| gradient step | return |
+|---|---|
+{curve}
+
+Trained with `{command}`; software: {json.dumps(stack.current())}.
+"""
+    policy.model_card = card
+    policy.save_pretrained(out_dir)  # the same weights, now with the card (and its manifest entry)
+    return {"return_mean": float(r.mean()), "return_std": float(r.std())}

@@ -1,0 +1,210 @@
+"""Offline RL finetuning (OfflineTD3): trunks from pretrained checkpoints, the windows it
+trains on, the TD3 step through `fit`, and acting in the plain task envs."""
+
+import numpy as np
+import pytest
+import torch
+
+from maskdp_zoo import OfflineTD3, OfflineTD3Config, TrajectoryDataset
+from maskdp_zoo.policies import MaskDP, from_pretrained
+
+
+def counting_dataset(lengths=(5, 7), D=24, A=6):
+    """Episodes whose state row i holds (episode, i) and action row i holds i / 100, so every
+    window can be read back."""
+    episodes = []
+    for e, L in enumerate(lengths):
+        s = np.zeros((L + 1, D), np.float32)
+        s[:, 0], s[:, 1] = e, np.arange(L + 1)
+        a = np.zeros((L + 1, A), np.float32)
+        a[:, 0] = np.arange(L + 1) / 100
+        r = (np.arange(L + 1, dtype=np.float32) + 100 * e)[:, None]
+        episodes.append({"observation": s, "action": a, "reward": r})
+    return TrajectoryDataset(episodes)
+
+
+def scratch(**fields):
+    fields = {"width": 32, "depth": 1, "heads": 2, "context": 3, **fields}
+    return OfflineTD3.from_source(None, "walk", domain="walker", **fields)
+
+
+def test_windows_end_at_the_transition_are_right_padded_and_carry_the_next_reward():
+    ds = counting_dataset()
+    batch = scratch().sample_batch(ds, 256, np.random.default_rng(0))
+    for b in range(256):
+        s, a, n = batch["states"][b], batch["actions"][b], int(batch["lengths"][b])
+        e, t = int(s[n - 1, 0]), int(s[n - 1, 1])  # the window's last state is s_t of episode e
+        assert n == min(t + 1, 3)
+        assert s[:n, 1].tolist() == list(range(t - n + 1, t + 1)) and (s[n:] == 0).all()
+        assert a[:n, 0].tolist() == pytest.approx([(k + 1) / 100 for k in range(t - n + 1, t + 1)])  # a_k led from s_k
+        assert float(batch["reward"][b]) == t + 1 + 100 * e
+        s2, a2, n2 = batch["next_states"][b], batch["next_actions"][b], int(batch["next_lengths"][b])
+        assert n2 == min(t + 2, 3) and s2[n2 - 1, 1] == t + 1 and (s2[:n2, 0] == e).all()
+        assert (a2[n2 - 1 :] == 0).all()  # the target actor fills the last action
+    ends = {
+        (
+            int(batch["states"][b, int(batch["lengths"][b]) - 1, 0]),
+            int(batch["states"][b, int(batch["lengths"][b]) - 1, 1]),
+        )
+        for b in range(256)
+    }
+    assert (0, 4) in ends and (1, 6) in ends and (0, 0) in ends  # every transition, first and last, is drawn
+
+
+def test_trunks_start_from_the_pretrained_encoder_and_heads_and_targets_are_fresh():
+    src = MaskDP.from_pretrained("maskdp-walker")
+    p = OfflineTD3.from_source("maskdp-walker", "walk")
+    assert (p.config.init, p.config.width, p.config.depth) == ("maskdp", src.config.width, src.config.encoder_depth)
+    for trunk in (p.actor.trunk, p.critic.trunk, p.actor_target.trunk, p.critic_target.trunk):
+        for (k, v), (_, w) in zip(trunk.transformer.state_dict().items(), src.model.encoder.state_dict().items()):
+            torch.testing.assert_close(v, w, rtol=0, atol=0, msg=k)
+        torch.testing.assert_close(trunk.state_embed.weight, src.model.state_embed.weight, rtol=0, atol=0)
+    torch.testing.assert_close(p.state_std, src.state_std, rtol=0, atol=0)
+    g = OfflineTD3.from_source("gpt-walker", "walk")
+    assert g.config.init == "gpt" and g.config.depth == from_pretrained("gpt-walker").config.depth
+
+
+def test_bad_sources_and_fields_are_refused():
+    with pytest.raises(ValueError, match="MaskDP or GPT"):
+        OfflineTD3.from_source("goal-mlp-walker", "walk")
+    with pytest.raises(ValueError, match="come from the pretrained"):
+        OfflineTD3.from_source("maskdp-walker", "walk", width=128)
+    with pytest.raises(ValueError, match="exceeds"):
+        OfflineTD3.from_source("maskdp-walker", "walk", context=999)
+    with pytest.raises(ValueError, match="pretrained on walker"):
+        OfflineTD3.from_source("maskdp-walker", "walk", domain="cheetah")
+    with pytest.raises(ValueError, match="objective must be one of"):
+        scratch(objective="cql")
+    with pytest.raises(ValueError, match="MLP actor-critic starts from scratch"):
+        OfflineTD3Config(network="mlp", context=4)
+
+
+def test_the_actor_step_leaves_the_critic_alone_and_targets_move_only_on_actor_steps():
+    torch.manual_seed(0)
+    p = scratch(policy_noise=0.0).train()
+    batch = p.sample_batch(counting_dataset(), 32, np.random.default_rng(1))
+
+    def grads(updates_before):
+        p.zero_grad(set_to_none=True)
+        p.num_updates.fill_(updates_before)
+        loss, logs = p(batch)
+        loss.backward()
+        actor = [a.grad for n, a in p.actor.named_parameters() if "action_embed" not in n]  # it reads states only
+        return [q.grad.clone() for q in p.critic.parameters()], actor, logs
+
+    critic_only, actor_grads, logs = grads(0)  # update 1 of policy_delay 2: the critic alone
+    assert all(g is None for g in actor_grads) and set(logs) == {"loss", "critic_loss", "q"}
+    with_actor, actor_grads, logs = grads(1)  # update 2: critic and actor
+    assert all(g is not None for g in actor_grads) and "actor_loss" in logs
+    for a, b in zip(critic_only, with_actor):
+        torch.testing.assert_close(a, b)  # the actor's loss adds nothing to the critic's gradients
+
+    with torch.no_grad():
+        for q in p.critic.parameters():
+            q.add_(1.0)
+    before = [t.clone() for t in p.critic_target.parameters()]
+    p.num_updates.fill_(3)
+    p.after_optimizer_step()  # not an actor step: targets stay
+    assert all(torch.equal(a, b) for a, b in zip(before, p.critic_target.parameters()))
+    p.num_updates.fill_(4)
+    p.after_optimizer_step()  # an actor step: targets move tau of the way
+    for a, b, q in zip(before, p.critic_target.parameters(), p.critic.parameters()):
+        torch.testing.assert_close(b, a + p.config.tau * (q - a))
+
+
+@pytest.mark.parametrize("objective", ["td3", "td3+bc", "bc"])
+def test_fit_is_deterministic_and_resumes_exactly(tmp_path, objective):
+    ds = counting_dataset(lengths=(30, 40))
+
+    def run(run_dir, stop_after=None):
+        torch.manual_seed(0)  # the scratch initialisation
+        p = scratch(objective=objective)
+        p.fit(
+            ds,
+            steps=8,
+            batch_size=16,
+            seed=3,
+            run_dir=run_dir,
+            checkpoint_every=4,
+            progress=False,
+            stop_after=stop_after,
+        )
+        return p
+
+    whole = run(tmp_path / "a")
+    run(tmp_path / "b", stop_after=5)  # killed after step 5: the step-4 checkpoint survives
+    resumed = run(tmp_path / "b")
+    for (k, v), w in zip(whole.state_dict().items(), resumed.state_dict().values()):
+        assert torch.equal(v, w), k
+    assert int(whole.num_updates) == (0 if objective == "bc" else 8)
+
+
+def test_it_saves_loads_and_acts_in_the_task_env_single_and_batched(tmp_path):
+    import gymnasium as gym
+
+    import maskdp_zoo  # noqa: F401 (registers envs)
+
+    p = scratch()
+    p.save_pretrained(tmp_path / "ft")
+    q = from_pretrained(tmp_path / "ft")
+    assert isinstance(q, OfflineTD3) and q.config == p.config
+    env = gym.make("maskdp/walker-walk-v0")
+    obs, _ = env.reset(seed=0)
+    first = q.act(obs)
+    assert first.shape == (6,) and first.dtype == np.float32 and np.abs(first).max() <= 1
+    for _ in range(4):
+        obs, *_ = env.step(q.act(obs))
+    assert len(q._windows[0]) == 3  # the rolling window holds the last `context` states
+    q.reset()
+    assert q._windows == {}
+    np.testing.assert_array_equal(q.act(env.reset(seed=0)[0]), first)  # same start, same action after reset
+    batch = np.stack([env.reset(seed=s)[0] for s in range(3)])
+    q.reset()
+    actions, _ = q.predict(batch, episode_start=np.ones(3, bool))
+    assert actions.shape == (3, 6)
+    q.predict(batch, episode_start=np.array([True, False, False]))
+    assert len(q._windows[0]) == 1 and len(q._windows[1]) == 2
+
+
+def test_bad_observations_are_refused_with_what_was_expected():
+    p = scratch()
+    with pytest.raises(ValueError, match=r"expects \(24,\) or \(N, 24\)"):
+        p.act(np.zeros(17, np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        p.act(np.full(24, np.nan, np.float32))
+    with pytest.raises(ValueError, match="one bool per env"):
+        p.predict(np.zeros((2, 24), np.float32), episode_start=np.ones(3, bool))
+    with pytest.raises(ValueError, match="plain task envs"):
+        p.act(np.zeros(24, np.float32), kind="goal")
+
+
+def test_sb3_evaluate_policy_runs_it():
+    import gymnasium as gym
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+
+    import maskdp_zoo  # noqa: F401
+
+    env = Monitor(gym.make("maskdp/walker-stand-v0", max_episode_steps=20))
+    mean, std = evaluate_policy(scratch(), env, n_eval_episodes=2)
+    assert np.isfinite(mean) and mean > 0
+
+
+def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_path):
+    from maskdp_zoo.zoo.finetune import FinetuneRecipe, export_actor, finetune
+
+    recipe = FinetuneRecipe(steps=20, batch_size=16, eval_every=10, episodes=2, context=2)
+    kw = dict(run_root=tmp_path / "runs", data_root=exploratory_root, progress=False)
+    out = finetune("scratch", "walker", "walk", 0, recipe, **kw)
+    assert [s for s, _, _ in out["curve"]] == [0, 10, 20]
+    assert all(len(r) == 2 for r in out["returns"].values())
+    csv = tmp_path / "runs" / "walker-walk" / "scratch" / "seed-0" / "returns.csv"
+    before = csv.read_text()
+    again = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # finished: nothing retrained or re-evaluated
+    assert csv.read_text() == before and again["curve"] == out["curve"]
+    measured = export_actor(out, tmp_path / "export", "test", episodes=2)
+    loaded = from_pretrained(tmp_path / "export")
+    assert isinstance(loaded, OfflineTD3) and loaded.config.init == "scratch"
+    assert f"{measured['return_mean']:.1f}" in (tmp_path / "export" / "README.md").read_text()
+    with pytest.raises(ValueError, match="unknown offline-RL method"):
+        finetune("cql", "walker", "walk", 0, recipe, **kw)
