@@ -160,3 +160,13 @@ def test_version_an_empty_list_and_no_third_party_noise(tmp_path, monkeypatch, c
     )
     assert run.returncode == 0, run.stderr
     assert "settotalmass" not in run.stderr  # absl's deprecation note, once per cheetah env, is dropped
+
+
+def test_eval_json_prints_exactly_the_results_file(tmp_path, capsys):
+    argv = ["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--limit", "2"]
+    argv += ["--out", str(tmp_path)]
+    assert main([*argv, "--json"]) == 0
+    out = capsys.readouterr().out
+    printed = json.loads(out)
+    assert printed == json.loads((tmp_path / "random-walker-stand.json").read_text())
+    assert printed[0]["kind"] == "goal" and "intervals" in printed[0]

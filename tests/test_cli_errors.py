@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from maskdp_zoo.cli import main
+from maskdp_zoo.cli import COMMANDS, main
 
 M = ["--model", "maskdp-walker", "--task", "walker-walk"]
 CASES = [
@@ -106,6 +106,22 @@ CASES = [
     ["train-expert", "--task", "walker-walk", "--intrinsic", "curiosity"],
     ["train-expert", "--evaluate-only", "--export-dir", "/no/such/dir"],
     ["train-expert", "--evaluate-only", "--export-dir", "checkpoints/td3-walker-walk", "--episodes", "0"],
+    # export
+    ["export"],
+    ["export", "--format", "d4rl", "--data", "x", "--id", "a/b-v0"],
+    ["export", "--format", "minari", "--data", "/no/such/dir", "--id", "maskdp/x-v0"],
+    ["export", "--format", "minari", "--data", "/no/such/dir", "--id", "no-namespace"],
+    # finetune
+    ["finetune"],
+    ["finetune", "--task", "walker-walk"],
+    ["finetune", "--task", "walker-walk", "--method", "dqn"],
+    ["finetune", "--task", "walker-fly", "--method", "maskdp"],
+    ["finetune", "--task", "walker", "--method", "maskdp"],
+    ["finetune", "--task", "walker-walk", "--method", "maskdp", "--steps", "0"],
+    ["finetune", "--task", "walker-walk", "--method", "maskdp", "--eval-every", "0"],
+    ["finetune", "--task", "walker-walk", "--method", "maskdp", "--steps", "100", "--eval-every", "500"],
+    ["finetune", "--task", "walker-walk", "--method", "maskdp", "--seed", "-1"],
+    ["finetune", "--task", "walker-walk", "--method", "maskdp", "--data-root", "/no/such/dir"],
     # list / top level
     ["list", "--bogus"],
     ["nosuchcommand"],
@@ -128,7 +144,7 @@ def test_user_errors_are_one_line_and_exit_2(argv, capsys, tmp_path, monkeypatch
     assert not list(tmp_path.iterdir())  # refused before any work
 
 
-COMMAND_NAMES = {"demo", "list", "eval", "collect", "suites", "train-expert", "train-zoo", "benchmark", "video"}
+COMMAND_NAMES = set(COMMANDS)
 
 
 def test_every_subcommand_is_covered():

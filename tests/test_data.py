@@ -119,3 +119,52 @@ def test_rewards_relabelled_from_physics_states_equal_each_tasks_own(tmp_path):
     assert not np.array_equal(episodes["stand"]["reward"], episodes["run"]["reward"])
     with pytest.raises(ValueError, match=r"physics states has shape \(1001, 17\); expected \(1001, 18\)"):
         relabel_rewards("walker", "walk", physics[:, :17])
+
+
+def test_minari_round_trip_keeps_every_array_and_gives_our_env_back(exploratory_root, tmp_path):
+    """Export a small dataset made here to Minari, read it with Minari itself and back into
+    our format: identical arrays, and the env spec is our task env."""
+    minari = pytest.importorskip("minari")
+    from maskdp_zoo.cli import main
+    from maskdp_zoo.data import TrajectoryDataset, read_episodes
+    from maskdp_zoo.data.minari_io import from_minari
+
+    src = exploratory_root / "walker-walk" / "exploratory"
+    root = tmp_path / "minari"
+    assert (
+        main(
+            [
+                "export",
+                "--format",
+                "minari",
+                "--data",
+                str(src),
+                "--id",
+                "maskdp/walker-walk-tiny-v0",
+                "--root",
+                str(root),
+            ]
+        )
+        == 0
+    )
+    ours = read_episodes(src)
+    back = from_minari("maskdp/walker-walk-tiny-v0", root=root)
+    assert len(back) == len(ours)
+    for a, b in zip(ours, back):
+        for k in ("observation", "action", "reward", "discount", "physics"):
+            assert a[k].dtype == b[k].dtype, k
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    import os
+
+    os.environ["MINARI_DATASETS_PATH"] = str(root)
+    try:
+        dataset = minari.load_dataset("maskdp/walker-walk-tiny-v0")
+        ep = next(dataset.iterate_episodes())
+        assert ep.truncations[-1] and not ep.terminations.any() and len(ep.actions) == len(ep.observations) - 1
+        assert dataset.recover_environment().spec.id == "maskdp/walker-walk-v0"
+    finally:
+        del os.environ["MINARI_DATASETS_PATH"]
+    ds = TrajectoryDataset.from_minari("maskdp/walker-walk-tiny-v0", root=root)
+    assert ds.num_steps == sum(len(e["observation"]) - 1 for e in ours)
+    with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
+        from_minari("maskdp/not-here-v0", root=root)

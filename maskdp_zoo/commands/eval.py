@@ -36,6 +36,9 @@ def add_arguments(p):
     p.add_argument("--horizon", type=positive_int, nargs="+", default=[60], help="prompt horizons (default: 60)")
     p.add_argument("--num-envs", type=positive_int, default=16, help="sub-envs of the vector env (default: 16)")
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
+    p.add_argument(
+        "--json", action="store_true", help="print the full results as JSON (machine output) instead of the table"
+    )
 
 
 def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, overrides: dict | None = None):
@@ -78,6 +81,9 @@ def run(args) -> int:
             )
             results.append({**r, "method": method})
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
+    if args.json:
+        print(js.read_text().strip())
+        return 0
     print(markdown(results))
     print(f"wrote {js} and {md}")
     return 0

@@ -95,6 +95,14 @@ class TrajectoryDataset:
             ids += [i] * len(eps)
         return cls(episodes, ids, list(names) if names else [Path(d).name for d in directories])
 
+    @classmethod
+    def from_minari(cls, dataset_id: str, root=None) -> "TrajectoryDataset":
+        """Load a local Minari dataset (flat observations), e.g. one `maskdp-zoo export
+        --format minari` wrote; `root` as in `maskdp_zoo.data.minari_io`."""
+        from maskdp_zoo.data.minari_io import from_minari
+
+        return cls(from_minari(dataset_id, root), task_names=[dataset_id])
+
     def __len__(self) -> int:
         return len(self.states)
 
