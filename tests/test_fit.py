@@ -235,3 +235,19 @@ def test_ddp_two_processes_match_one(data_dir, dataset, tmp_path):
     rows = log_rows(tmp_path / "ddp")
     assert [int(r["step"]) for r in rows] == [5, 10, 15, 20]
     np.testing.assert_allclose([float(r["loss"]) for r in rows], [r["loss"] for r in history], atol=1e-6)
+
+
+def test_pretrain_then_finetune_is_one_call_with_a_fresh_optimiser_and_the_source_on_the_card(dataset, tmp_path):
+    pretrained = make_policy()
+    fit(pretrained, dataset, steps=6, run_dir=tmp_path / "pre", **FAST)
+    src = tmp_path / "pre" / "final"
+    tuned = MaskDP.from_pretrained(src)
+    start = weights(tuned)
+    out = tuned.fit(dataset, steps=4, run_dir=tmp_path / "tune", **FAST)
+    assert out["step"] == 4  # counted from 0 in its own run directory, not from the source's 6
+    state, _ = read_training_state(tmp_path / "tune")
+    assert {int(v) for k, v in state.items() if k.endswith(".step")} == {4}  # Adam's state starts afresh
+    assert any(not torch.equal(start[k], v) for k, v in tuned.state_dict().items())
+    card = (tmp_path / "tune" / "final" / "README.md").read_text()
+    assert f"Started from the weights of `{src}`" in card and "4 steps" in card
+    assert "Started from initial weights" in (src / "README.md").read_text()

@@ -425,3 +425,16 @@ def test_mp4_without_ffmpeg_names_the_extra(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match=r"pip install 'maskdp-zoo\[video\]'"):
         record(None, "cheetah", "run", "goal", tmp_path / "v.mp4")
     assert not list(tmp_path.iterdir())  # refused before any rollout
+
+
+def test_models_of_other_pretraining_data_carry_it_and_their_size_in_the_name():
+    from maskdp_zoo.models.configs import preset
+    from maskdp_zoo.zoo.train import zoo_name
+
+    assert zoo_name("maskdp", "walker") == zoo_name("maskdp", "walker", "near-expert", "paper") == "maskdp-walker"
+    assert zoo_name("maskdp", "walker", "mixed", "zoo") == "maskdp-mixed-small-walker"
+    assert zoo_name("goal-gpt", "quadruped", "mixed", "large") == "goal-gpt-mixed-large-quadruped"
+    small, large = preset("maskdp", "zoo"), preset("maskdp", "large")
+    assert small.encoder_depth + small.decoder_depth == 3 and large.encoder_depth + large.decoder_depth == 5
+    assert (preset("goal-gpt", "zoo").depth, preset("goal-gpt", "large").depth) == (3, 5)
+    assert large.acting == small.acting and large.width == small.width

@@ -7,6 +7,7 @@ model card to checkpoints/<model>-<domain>. Examples:
   maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale, 80k steps
   maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 40000
   maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
+  maskdp-zoo train-zoo --domain walker --model maskdp goal-gpt --data mixed --scale large  # maskdp-mixed-large-walker
   maskdp-zoo train-zoo --domain walker --model maskdp --set '{"loss": "masked"}' \
       --run-root runs/variants --export-root runs/variants/export    # a variant, kept apart from the zoo
 """
@@ -39,7 +40,19 @@ def add_arguments(p):
 
     p.add_argument("--domain", required=True, choices=list(TASKS))
     p.add_argument("--model", nargs="+", default=list(MODEL_TYPES), choices=list(MODEL_TYPES))
-    p.add_argument("--scale", default="zoo", choices=["tiny", "zoo", "paper"], help="config preset (default: zoo)")
+    p.add_argument(
+        "--scale",
+        default="zoo",
+        choices=["tiny", "zoo", "large", "paper"],
+        help="config preset (default: zoo, the paper's 'small' depth; large: 5 attention layers)",
+    )
+    p.add_argument(
+        "--data",
+        default="near-expert",
+        choices=["near-expert", "mixed"],
+        help="pretraining data (default: near-expert, the zoo's); mixed trains <model>-mixed-<small|large>-<domain> "
+        "(small: the zoo scale)",
+    )
     p.add_argument(
         "--steps",
         type=positive_int,
@@ -118,9 +131,10 @@ def run(args) -> int:
             run_root=args.run_root,
             device=device,
             snapshot_at=args.snapshot_at,
+            data=args.data,
             export_root=None
             if args.export_root is None
-            else Path(args.export_root) / zoo_name(model_type, args.domain),
+            else Path(args.export_root) / zoo_name(model_type, args.domain, args.data, args.scale),
             **fields,
         )
         print(f"exported {out}")

@@ -308,6 +308,27 @@ _PRESETS = {
         "gpt": dict(width=256, context=64, depth=5, heads=4),
         "offline-td3": dict(width=256, context=4, depth=3, heads=4),  # MaskDP's paper encoder
     },
+    # "large": the zoo's width and acting with the paper's "large" depth, 5 attention layers
+    # (the zoo preset is the "small" one, 3), for the model-size comparison on one domain.
+    "large": {
+        "maskdp": dict(
+            width=64,
+            context=32,
+            encoder_depth=3,
+            decoder_depth=2,
+            heads=4,
+            goal_slack=3,
+            query_window="context",
+            multigoal_slack=5,
+            long_queries="window",
+            goal_history=16,
+            loss="masked",
+        ),
+        "goal-mlp": dict(width=256, depth=6, context=32, multigoal_slack=5),
+        "goal-gpt": dict(width=64, context=32, depth=5, heads=4, multigoal_slack=5),
+        "gpt": dict(width=64, context=32, depth=5, heads=4),
+        "offline-td3": dict(width=64, context=4, depth=3, heads=4),
+    },
     "tiny": {
         "maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),
         "goal-mlp": dict(width=64, depth=2, context=16),
@@ -321,7 +342,7 @@ PRESET_CLASSES = {**CONFIG_CLASSES, "offline-td3": OfflineTD3Config}
 
 
 def preset(model_type: str, name: str = "zoo", **fields) -> ModelConfig:
-    """A config of the named scale ("zoo", "paper", "tiny"), with `fields` overriding; acting
+    """A config of the named scale ("zoo", "large", "paper", "tiny"), with `fields` overriding; acting
     fields (`ACTING_FIELDS`) may be given flat, e.g. `preset("maskdp", "tiny", goal_history=4)`."""
     if model_type not in PRESET_CLASSES:
         raise ValueError(f"unknown model_type {model_type!r}; expected one of {sorted(PRESET_CLASSES)}")

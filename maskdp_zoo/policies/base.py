@@ -62,6 +62,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         self.register_buffer("state_std", torch.ones(config.obs_dim))
         self.save_dtype = torch.float32
         self.model_card = ""
+        self.pretrained_from: str | None = None  # where from_pretrained loaded the weights, if it did
         self._memory: dict[int, EnvMemory] = {}
 
     # ------------------------------------------------------------------ normalisation
@@ -361,6 +362,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             raise FileNotFoundError(f"{model_id} has no {hub.WEIGHTS_NAME}") from None
         card = Path(model_id) / "README.md"
         policy.model_card = card.read_text() if card.exists() else ""
+        policy.pretrained_from = str(model_id)
         return policy.eval()
 
     def load_strict(self, state: dict[str, torch.Tensor], source: str = "state dict") -> None:

@@ -217,6 +217,7 @@ def fit(
             if stop_after is not None and step >= stop_after:
                 break
         if writes and step >= cfg.steps:
+            policy.model_card = training_card(policy, dataset, cfg, history[-1] if history else {}, fingerprint)
             policy.save_pretrained(run_dir / "final")
         if world > 1:
             dist.barrier()
@@ -233,6 +234,31 @@ def fit(
         "step": step,
         "run_dir": str(run_dir) if run_dir is not None else None,
     }
+
+
+def training_card(policy, dataset, cfg: TrainConfig, final: dict, fingerprint: str | None) -> str:
+    """The model card of `fit`'s final save: what it trained on and from what. A policy
+    loaded with `from_pretrained` (pretrain, then finetune) names its source; the source's
+    own card, whose results are not this model's, is not carried over."""
+    c = policy.config
+    source = getattr(policy, "pretrained_from", None)
+    data = f"{len(dataset)} episodes, {dataset.num_steps:,} steps" if hasattr(dataset, "num_steps") else "a dataset"
+    lines = [
+        f"# {c.model_type} ({c.domain or 'unknown domain'})",
+        "",
+        f"Trained by `maskdp_zoo.fit`: {cfg.steps:,} steps, batch {cfg.batch_size}, lr {cfg.lr}, seed {cfg.seed}, "
+        f"on {data}" + (f" (data fingerprint {fingerprint[:16]})" if fingerprint else "") + ".",
+        "",
+        f"Started from the weights of `{source}`, with a fresh optimiser."
+        if source
+        else "Started from initial weights.",
+        "",
+        f"Final training log: {json.dumps({k: round(v, 6) for k, v in final.items() if isinstance(v, float)})}",
+        "",
+        "No results are measured on this card.",
+        "",
+    ]
+    return "\n".join(lines)
 
 
 def check_dataset(policy, dataset) -> str | None:

@@ -28,20 +28,32 @@ from maskdp_zoo.zoo.cards import NOT_MEASURED, render_card
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
 
 
-def zoo_name(model_type: str, domain: str) -> str:
-    return f"{model_type}-{domain}"
+PRETRAINING_DATA = ("near-expert", "mixed")
+SIZES = {"zoo": "small", "large": "large"}  # the paper's names for 3 and 5 attention layers
 
 
-def domain_dataset(domain: str, root=None, episodes: int | None = None, build: bool = True) -> TrajectoryDataset:
+def zoo_name(model_type: str, domain: str, data: str = "near-expert", scale: str = "zoo") -> str:
+    """`maskdp-walker` for models of the zoo's near-expert data (any scale); models of other
+    data carry it and their size in the name, e.g. `maskdp-mixed-large-walker`."""
+    if data == "near-expert":
+        return f"{model_type}-{domain}"
+    return f"{model_type}-{data}-{SIZES.get(scale, scale)}-{domain}"
+
+
+def domain_dataset(
+    domain: str, root=None, episodes: int | None = None, build: bool = True, data: str = "near-expert"
+) -> TrajectoryDataset:
+    if data not in PRETRAINING_DATA:
+        raise ValueError(f"pretraining data must be one of {PRETRAINING_DATA}; got {data!r}")
     dirs = []
     for task in TASKS[domain]:
-        d = dataset_dir(domain, task, "near-expert", root)
+        d = dataset_dir(domain, task, data, root)
         if not (d / "metadata.json").exists():
             if not build:
                 raise FileNotFoundError(
-                    f"{d} is missing; build it with `maskdp-zoo collect --task {domain}-{task} --dataset near-expert`"
+                    f"{d} is missing; build it with `maskdp-zoo collect --task {domain}-{task} --dataset {data}`"
                 )
-            build_dataset(domain, task, "near-expert", episodes=episodes, root=root)
+            build_dataset(domain, task, data, episodes=episodes, root=root)
         dirs.append(d)
     return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
 
@@ -61,13 +73,14 @@ def train_zoo_model(
     progress: bool = True,
     device=None,
     snapshot_at=(),
+    data: str = "near-expert",
     **config_fields,
 ) -> Path:
     if model_type not in MODEL_TYPES:
         raise ValueError(f"unknown model type {model_type!r}; expected one of {MODEL_TYPES}")
     spec = task_spec(domain, TASKS[domain][0])
-    name = zoo_name(model_type, domain)
-    dataset = domain_dataset(domain, data_root, episodes)
+    name = zoo_name(model_type, domain, data, scale)
+    dataset = domain_dataset(domain, data_root, episodes, data=data)
     cfg = preset(model_type, scale, obs_dim=spec.obs_dim, action_dim=spec.action_dim, domain=domain, **config_fields)
     out = Path(export_root) if export_root else bundled_dir() / name
     if already_exported(out, cfg.to_dict(), steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale):
@@ -94,7 +107,7 @@ def train_zoo_model(
     policy.save_dtype = torch.float16
     final = result["history"][-1] if result["history"] else {}
     policy.model_card = model_card(
-        name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device, seeded_init
+        name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device, seeded_init, data
     )
     policy.save_pretrained(out)
     render_card(out)  # results measured on these very weights (an unchanged re-export) stay on the card
@@ -157,7 +170,19 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
 
 
 def model_card(
-    name, policy, dataset, steps, batch_size, lr, seed, scale, final, wall, device=None, seeded_init=True
+    name,
+    policy,
+    dataset,
+    steps,
+    batch_size,
+    lr,
+    seed,
+    scale,
+    final,
+    wall,
+    device=None,
+    seeded_init=True,
+    data="near-expert",
 ) -> str:
     cfg = policy.config
     return "\n".join(
@@ -168,9 +193,9 @@ def model_card(
             "",
             "## Training",
             "",
-            f"- data: near-expert episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
+            f"- data: {data} episodes of {', '.join(dataset.task_names)} ({len(dataset)} episodes, "
             f"{dataset.num_steps:,} steps), rebuilt by "
-            f"`maskdp-zoo collect --task {cfg.domain} --dataset near-expert`",
+            f"`maskdp-zoo collect --task {cfg.domain} --dataset {data}`",
             f"- config scale `{scale}`: width {cfg.width}, context {cfg.context}, "
             f"{policy.num_parameters():,} parameters",
             f"- {steps:,} steps, batch {batch_size}, Adam lr {lr}, seed {seed}; "
@@ -183,7 +208,10 @@ def model_card(
             f"({wall / 60:.1f} min in the last one), on "
             + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
             f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
-            f"--batch-size {batch_size} --lr {lr} --seed {seed}`",
+            f"--batch-size {batch_size} --lr {lr} --seed {seed}"
+            + ("" if data == "near-expert" else f" --data {data}")
+            + ("" if scale == "zoo" else f" --scale {scale}")
+            + "`",
             f"- software stack: {stack.describe(stack.current())}",
             "",
             NOT_MEASURED,
