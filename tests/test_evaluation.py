@@ -164,3 +164,49 @@ def test_iqm_and_stratified_bootstrap_intervals():
     assert bootstrap_ci([np.zeros(3), np.ones(1)], np.mean, reps=50) == (0.25, 0.25)
     with pytest.raises(ValueError, match="at least one score"):
         bootstrap_ci([np.zeros(3), np.array([])], np.mean)
+
+
+def _scored(task, method, seeds_scores, kind="goal"):
+    """A result as `evaluate` returns it, from per-seed entry scores."""
+    from maskdp_zoo.evaluation.stats import interval_summary
+
+    strata = [np.asarray(s, float) for s in seeds_scores]
+    means = [s.mean() for s in strata]
+    key = "distance" if kind != "prompt" else "ratio"
+    return {
+        "task": task,
+        "kind": kind,
+        "method": method,
+        "seeds": list(range(len(strata))),
+        "limit": None,
+        "horizon": 60 if kind == "prompt" else None,
+        "summary": {key: {"mean": float(np.mean(means)), "std": float(np.std(means))}},
+        "intervals": interval_summary(strata),
+        "entry_scores": {str(i): s.tolist() for i, s in enumerate(strata)},
+    }
+
+
+def test_tables_lead_with_iqm_intervals_and_call_wins_only_where_intervals_do_not_overlap(tmp_path):
+    from maskdp_zoo.evaluation.plots import all_charts
+    from maskdp_zoo.evaluation.report import call
+
+    rng = np.random.default_rng(0)
+    close = lambda c: [rng.normal(c, 0.5, 50), rng.normal(c, 0.5, 50)]  # noqa: E731
+    results = [
+        _scored("walker-walk", "MaskDP (closed)", close(1.0)),
+        _scored("walker-walk", "Goal-MLP", close(3.0)),  # far: a call
+        _scored("walker-walk", "Goal-GPT", close(1.05)),  # near: overlapping intervals
+    ]
+    text = markdown(results)
+    iv = results[0]["intervals"]["iqm"]
+    assert f"{iv['value']:.2f} [{iv['ci95'][0]:.2f}, {iv['ci95'][1]:.2f}]" in text
+    assert "single-goal min L2 distance, walker-walk: MaskDP (closed) better than Goal-MLP; overlaps Goal-GPT." in text
+    assert "mean ± std over seeds" in text  # 2 seeds: the secondary column is there
+    assert call(results[1], results[0], lower_is_better=True) == "worse"
+    one_seed = [
+        _scored("walker-walk", m, [rng.normal(c, 0.5, 30)]) for m, c in (("MaskDP (closed)", 1), ("Goal-MLP", 2))
+    ]
+    text = markdown(one_seed)
+    assert "± 0.00" not in text.split("### Details")[0] and "mean ± std over seeds" not in text
+    made = {p.name for p in all_charts(results, tmp_path)}
+    assert {"single_goal.png", "single_goal_intervals.png", "single_goal_profile.png"} <= made

@@ -73,7 +73,10 @@ def test_benchmark_writes_tables_and_charts(zoo, tmp_path):
     text = md.read_text()
     assert "| cheetah-run_backward | Goal-MLP |" in text and "Skill prompting" in text
     charts = all_charts(bench["results"], tmp_path)
-    assert sorted(p.name for p in charts) == ["multi_goal.png", "prompt_20.png", "single_goal.png"]
+    stems = ["single_goal", "multi_goal", "prompt_20"]  # bars, rliable intervals, performance profiles
+    assert sorted(p.name for p in charts) == sorted(
+        f"{s}{x}.png" for s in stems for x in ("", "_intervals", "_profile")
+    )
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in charts)
 
 

@@ -170,7 +170,7 @@ def evaluate(
     for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1."""
     domain, _, task_name = task.partition("-")
-    per_seed, strata = {}, []
+    per_seed, strata, by_seed = {}, [], {}
     for s in seeds:
         run = run_suite(
             policy,
@@ -187,6 +187,7 @@ def evaluate(
         scores = entry_scores(kind, run["entries"])
         if scores is not None:
             strata.append(scores)
+            by_seed[str(int(s))] = [round(float(x), 5) for x in scores]
         per_seed[int(s)] = {
             **score(kind, run["entries"]),
             "episodes": len(run["entries"]),
@@ -208,4 +209,5 @@ def evaluate(
         "summary": summary,
         # IQM and mean over every (seed, entry) score, with 95% stratified-bootstrap intervals
         "intervals": interval_summary(strata) if len(strata) == len(seeds) else None,
+        "entry_scores": by_seed if len(strata) == len(seeds) else None,  # {seed: one score per entry}
     }

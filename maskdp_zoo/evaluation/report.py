@@ -1,4 +1,10 @@
-"""Write evaluation results as JSON and markdown tables (mean ± std over suite seeds)."""
+"""Write evaluation results as JSON and markdown tables.
+
+Each cell is the IQM over every (suite seed, entry) score with its 95% stratified-bootstrap
+interval, rliable's recommendation (`maskdp_zoo.evaluation.stats`); results without
+intervals (older files) show mean ± std over suite seeds. The interval table adds the mean
+with its interval and, given at least 2 suite seeds, mean ± std over seeds; the calls say
+whether MaskDP's interval lies entirely on one side of each baseline's."""
 
 from __future__ import annotations
 
@@ -18,6 +24,89 @@ def fmt(summary: dict, key: str, index: int | None = None, digits: int = 2) -> s
     return f"{m:.{digits}f} ± {s:.{digits}f}"
 
 
+def cell(result: dict, key: str, digits: int = 2) -> str:
+    """The table's cell: IQM [95% interval] when the result holds intervals, else mean ± std."""
+    iv = result.get("intervals")
+    if iv is None:
+        return fmt(result["summary"], key, digits=digits)
+    lo, hi = iv["iqm"]["ci95"]
+    return f"{iv['iqm']['value']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _center(result: dict, key: str) -> float:
+    iv = result.get("intervals")
+    return iv["iqm"]["value"] if iv is not None else result["summary"][key]["mean"]
+
+
+def call(a: dict, b: dict, lower_is_better: bool) -> str:
+    """ "better" / "worse" when a's IQM interval lies entirely on one side of b's, else "overlap"."""
+    (alo, ahi), (blo, bhi) = a["intervals"]["iqm"]["ci95"], b["intervals"]["iqm"]["ci95"]
+    if ahi < blo:
+        return "better" if lower_is_better else "worse"
+    if alo > bhi:
+        return "worse" if lower_is_better else "better"
+    return "overlap"
+
+
+KINDS = {  # kind: (table key, lower is better, title)
+    "goal": ("distance", True, "single-goal min L2 distance"),
+    "multigoal": ("distance", True, "multi-goal mean min L2 distance"),
+    "prompt": ("ratio", False, "prompting return / expert return"),
+}
+
+
+def interval_table(results: list[dict]) -> str:
+    """Per (kind, task, method): IQM and mean with 95% intervals over all (seed, entry) scores,
+    and mean ± std over suite seeds when there are at least 2."""
+    rows = [r for r in results if r.get("intervals") and r["kind"] in KINDS]
+    if not rows:
+        return ""
+    several = all(len(r["seeds"]) >= 2 for r in rows)
+    head = "| kind | task | method | IQM [95% CI] | mean [95% CI] |" + (" mean ± std over seeds |" if several else "")
+    lines = ["#### Intervals", "", head, "|---|---|---|---|---|" + ("---|" if several else "")]
+    for r in rows:
+        key = KINDS[r["kind"]][0]
+        iv = r["intervals"]
+        task = r["task"] + (f", {r['horizon']} steps" if r["kind"] == "prompt" else "")
+        mean = f"{iv['mean']['value']:.2f} [{iv['mean']['ci95'][0]:.2f}, {iv['mean']['ci95'][1]:.2f}]"
+        extra = f" {fmt(r['summary'], key)} |" if several else ""
+        lines.append(f"| {r['kind']} | {task} | {r['method']} | {cell(r, key)} | {mean} |{extra}")
+    lines += [
+        "",
+        f"{rows[0]['intervals']['scores']} scores per row (suite seeds x entries); "
+        f"{rows[0]['intervals']['bootstrap']['reps']} bootstrap resamples, seed "
+        f"{rows[0]['intervals']['bootstrap']['seed']}, stratified by suite seed.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def calls(results: list[dict], ours: str = "MaskDP (closed)") -> str:
+    """Win/loss of `ours` against every other learned method, task by task, by IQM interval."""
+    lines = []
+    for kind, (key, lower, title) in KINDS.items():
+        groups: dict[tuple, dict[str, dict]] = {}
+        for r in results:
+            if r["kind"] == kind and r.get("intervals"):
+                groups.setdefault((r["task"], r.get("horizon")), {})[r["method"]] = r
+        for (task, horizon), by in groups.items():
+            if ours not in by:
+                continue
+            verdicts = [
+                f"{call(by[ours], r, lower)} than {m}" if call(by[ours], r, lower) != "overlap" else f"overlaps {m}"
+                for m, r in by.items()
+                if m not in (ours, "random")
+            ]
+            if verdicts:
+                where = task + (f", {horizon} steps" if kind == "prompt" else "")
+                lines.append(f"- {title}, {where}: {ours} " + "; ".join(verdicts) + ".")
+    if not lines:
+        return ""
+    return "\n".join(
+        ["#### Calls (95% IQM intervals: better / worse only where they do not overlap)", ""] + lines + [""]
+    )
+
+
 def _methods(rows: list[dict]) -> list[str]:
     return list(dict.fromkeys(r["method"] for r in rows))
 
@@ -29,17 +118,17 @@ def _wide(rows: list[dict], key: str, lower_is_better: bool, group=lambda r: (r[
     cells: dict[tuple, dict[str, dict]] = {}
     for r in rows:
         if key in r["summary"]:
-            cells.setdefault(group(r), {})[r["method"]] = r["summary"]
+            cells.setdefault(group(r), {})[r["method"]] = r
     out = []
     for g, by_method in cells.items():
-        means = {m: v[key]["mean"] for m, v in by_method.items() if m != "random"}
+        means = {m: _center(v, key) for m, v in by_method.items() if m != "random"}
         best = (min if lower_is_better else max)(means, key=means.get) if means else None
         row = []
         for m in methods:
             if m not in by_method:
                 row.append("–")
                 continue
-            text = fmt(by_method[m], key)
+            text = cell(by_method[m], key)
             row.append(f"**{text}**" if m == best and len(means) > 1 else text)
         out.append("| " + " | ".join(map(str, g)) + " | " + " | ".join(row) + " |")
     return out
@@ -88,8 +177,13 @@ def comparison(results: list[dict]) -> str:
     if lines:
         seeds = sorted({tuple(r["seeds"]) for r in results})[0]
         limit = results[0].get("limit")
+        what = (
+            "IQM [95% stratified-bootstrap interval] over every (suite seed, entry) score"
+            if all(r.get("intervals") for r in results)
+            else "Mean ± std over suite seeds"
+        )
         lines += [
-            f"Mean ± std over suite seeds {', '.join(map(str, seeds))}"
+            f"{what}; suite seeds {', '.join(map(str, seeds))}"
             + (f"; first {limit} entries per suite" if limit else "")
             + "; the best learned method of each row is in bold.",
             "",
@@ -142,7 +236,7 @@ def targets(results: list[dict]) -> str:
 def markdown(results: list[dict]) -> str:
     """The comparison tables, the target check, then one detailed table per kind (rows are
     (task, method); multi-goal per goal index)."""
-    lines = [comparison(results), targets(results), "### Details", ""]
+    lines = [comparison(results), calls(results), targets(results), interval_table(results), "### Details", ""]
     for kind in ("goal", "multigoal", "prompt"):
         rows = [r for r in results if r["kind"] == kind]
         if not rows:
