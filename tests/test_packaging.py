@@ -105,3 +105,13 @@ def test_ci_runs_the_readmes_test_command_in_a_fresh_venv():
     assert block in ci.splitlines(), (block, ci)
     assert "python -m venv" in ci and "mktemp -d" in ci and "-c constraints.txt" in block
     assert "scripts/wheel_smoke.sh" in ci
+
+
+def test_every_subcommand_is_in_the_readmes_command_table():
+    import re
+
+    from maskdp_zoo.cli import COMMANDS
+
+    readme = (ROOT / "README.md").read_text()
+    listed = set(re.findall(r"^\| `maskdp-zoo ([a-z-]+)", readme, flags=re.M))
+    assert listed == set(COMMANDS), sorted(set(COMMANDS) ^ listed)
