@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from maskdp_zoo.data import read_metadata
+from maskdp_zoo.data.recipes import dataset_dir
 from maskdp_zoo.fileio import read_csv
 from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, finetune, load_data, run_dir_of
 
@@ -42,11 +44,7 @@ def curves(run_root, domain, task, method, seeds):
 def report(args, tasks) -> dict:
     summary = {}
     for domain, task in tasks:
-        meta = {}
-        try:
-            _, meta = load_data(domain, task, args.data_root)
-        except FileNotFoundError:
-            pass
+        meta = read_metadata(dataset_dir(domain, task, "exploratory", args.data_root))  # {} before it is built
         rows = {}
         for method in args.methods:
             c = curves(args.run_root, domain, task, method, args.seeds)

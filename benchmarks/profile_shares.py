@@ -1,0 +1,91 @@
+"""Where the time goes: shares of a TD3 update and of the 16-env evaluation harness.
+
+    python benchmarks/profile_shares.py [--updates 100] [--entries 64]
+
+- TD3 (walker-walk, batch 256, 2x256 MLPs, one thread): torch's profiler over `--updates`
+  updates; prints the share of self CPU time in matrix products (addmm, mm) and in the
+  optimiser step. Matrix products are what a faster loop cannot remove.
+- Harness (bundled MaskDP, walker-walk goal suite, 16 envs): cProfile over `--entries`
+  entries; prints the share of the model's forward (torch ops), MuJoCo stepping and
+  dm-control's reward code, and of gymnasium's vector-env info merging.
+Shares, not absolute times, are what this measures; they hold on a loaded machine too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+
+import numpy as np
+import torch
+
+
+def td3_shares(updates: int) -> dict:
+    from torch.profiler import profile
+
+    from maskdp_envs.base import DMControlEnv
+    from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent, TD3Config
+
+    env = DMControlEnv("walker", "walk")
+    D, A = env.observation_space.shape[0], env.action_space.shape[0]
+    agent = TD3Agent(D, A, TD3Config(n_step=1).check(), seed=0)
+    replay = NStepReplay(D, A, 10_000, 1, 0.99)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    for _ in range(2000):
+        action = rng.uniform(-1, 1, A).astype(np.float32)
+        nxt, r, term, trunc, _ = env.step(action)
+        replay.add(obs, action, r, nxt, term, trunc)
+        obs = env.reset()[0] if term or trunc else nxt
+    for _ in range(10):
+        agent.update(replay.sample(256, agent.generator))
+    with profile() as prof:
+        for _ in range(updates):
+            agent.update(replay.sample(256, agent.generator))
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    share = lambda names: sum(e.self_cpu_time_total for e in events if e.key in names) / total  # noqa: E731
+    optim = sum(e.cpu_time_total for e in events if e.key.startswith("Optimizer.step")) / total
+    return {"matmul_share": round(share({"aten::addmm", "aten::mm"}), 3), "optimizer_step_share": round(optim, 3)}
+
+
+def harness_shares(entries: int) -> dict:
+    import maskdp_zoo
+    from maskdp_zoo.evaluation import run_suite
+
+    policy = maskdp_zoo.from_pretrained("maskdp-walker")
+    run_suite(policy, "walker", "walk", "goal", num_envs=16, limit=16, progress=False)  # warm up
+    prof = cProfile.Profile()
+    prof.enable()
+    run_suite(policy, "walker", "walk", "goal", num_envs=16, limit=entries, progress=False)
+    prof.disable()
+    stats = pstats.Stats(prof).stats
+    total = sum(v[2] for v in stats.values())  # tottime
+
+    def share(pred) -> float:
+        return round(sum(v[2] for k, v in stats.items() if pred(k)) / total, 3)
+
+    return {
+        "torch_ops_share": share(lambda k: k[0] == "~" and "torch" in k[2]),
+        "mujoco_step_share": share(lambda k: k[0] == "~" and "mj_step" in k[2]),
+        "dm_control_reward_share": share(lambda k: "dm_control/utils/rewards" in k[0]),
+        "vector_env_info_share": share(lambda k: "gymnasium/vector" in k[0]),
+        "seconds": round(total, 2),
+    }
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--updates", type=int, default=100)
+    p.add_argument("--entries", type=int, default=64)
+    p.add_argument("--threads", type=int, default=1)
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    print(json.dumps({"td3_update": td3_shares(args.updates)}), flush=True)
+    print(json.dumps({"harness_16_envs": harness_shares(args.entries)}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
