@@ -37,7 +37,7 @@ def curves(run_root, domain, task, method, seeds):
     for seed in seeds:
         rows = read_csv(run_dir_of(run_root, domain, task, method, seed) / "returns.csv")
         if rows:
-            out[seed] = {int(r["step"]): float(r["mean_return"]) for r in rows}
+            out[seed] = {int(r["step"]): (float(r["mean_return"]), float(r["std_return"])) for r in rows}
     return out
 
 
@@ -51,30 +51,34 @@ def report(args, tasks) -> dict:
             if not c:
                 continue
             step = min(max(v) for v in c.values())  # the last step every seed reached
-            finals = [v[step] for v in c.values() if step in v]
+            finals = [v[step][0] for v in c.values() if step in v]
+            # the spread over seeds; with one seed, over its evaluation episodes (the table says which)
+            std = float(np.std(finals)) if len(finals) > 1 else next(iter(c.values()))[step][1]
             rows[method] = {
                 "step": step,
                 "mean": round(float(np.mean(finals)), 1),
-                "std": round(float(np.std(finals)), 1),
+                "std": round(std, 1),
                 "seeds": len(finals),
-                "curves": c,
+                "curves": {seed: {t: m for t, (m, _) in v.items()} for seed, v in c.items()},
             }
         summary[f"{domain}-{task}"] = {
             "methods": rows,
             "expert_return": meta.get("expert_return", {}).get(task),
             "data_mean_return": meta.get("mean_return", {}).get(task, {}).get("all"),
         }
-    print("| task | method | gradient steps | return (mean ± std over seeds) | seeds |")
-    print("|---|---|---|---|---|")
+    print("| task | method | gradient steps | return | ± std over | seeds |")
+    print("|---|---|---|---|---|---|")
     for name, s in summary.items():
         for method, r in s["methods"].items():
-            print(f"| {name} | {method} | {r['step']:,} | {r['mean']:.1f} ± {r['std']:.1f} | {r['seeds']} |")
-        print(f"| {name} | the data's episodes | - | {s['data_mean_return']} | - |")
-        print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - |")
+            over = "seeds" if r["seeds"] > 1 else f"{args.episodes} episodes"
+            print(f"| {name} | {method} | {r['step']:,} | {r['mean']:.1f} ± {r['std']:.1f} | {over} | {r['seeds']} |")
+        print(f"| {name} | the data's episodes (mean) | - | {s['data_mean_return']} | - | - |")
+        print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - | - |")
     return summary
 
 
 def plot(summary, out: Path) -> Path:
+    summary = {k: v for k, v in summary.items() if v["methods"]}  # tasks with at least one run
     import matplotlib
 
     matplotlib.use("Agg")
