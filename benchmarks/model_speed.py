@@ -4,12 +4,16 @@ in the same run.
     python benchmarks/model_speed.py [--presets zoo paper] [--threads 1] [--repeats 20]
 
 Per preset:
-- pretraining sequences/s (batch 64 windows of the config's context) with
-  `F.scaled_dot_product_attention`, against the same model with attention written out as
-  softmax(QK^T / sqrt(d)) V; ratio = fused / naive;
+- pretraining sequences/s (batch 64 windows of the config's context) of the default path,
+  `fit`'s step (the policy's loss, backward, and `make_optimizer`'s fused Adam), against the
+  reference kept in this file: the same step with torch's per-tensor Adam loop, the
+  implementation before the fused kernel; ratio = default / reference. Also the default
+  path against attention written out as softmax(QK^T / sqrt(d)) V (ratio = fused / naive).
+  The three are timed interleaved, step by step, so load affects them alike;
 - the training step's achieved FLOP/s (forward + backward FLOPs counted by torch's
   FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
-  FLOPs in the same process;
+  FLOPs in the same process, and the share of the step's time spent in matrix products
+  (torch's profiler): 1 / that share bounds what any removal of the other work can gain;
 - closed-loop decision latency of `act()` at batch 1 against the bare model forward on the
   same query (ratio act / forward), and the latency of one batch-32 call against 32
   single-env calls (ratio 32 single / batched).
@@ -29,6 +33,8 @@ import torch
 
 import maskdp_zoo.models.layers as layers
 from maskdp_zoo import MaskDP, preset
+from maskdp_zoo.models.configs import TrainConfig
+from maskdp_zoo.training.fit import make_optimizer
 
 
 def naive_attention(q, k, v, attn_mask=None, is_causal=False):
@@ -59,35 +65,65 @@ def timed(fn, repeats):
     return (time.perf_counter() - t0) / repeats
 
 
-def pretrain_rate(policy, batch, repeats):
+def pretrain_batch(policy, batch):
     T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
-    rng = np.random.default_rng(0)
-    b = {
+    return {
         "states": torch.randn(batch, T, D),
         "actions": torch.rand(batch, T, A) * 2 - 1,
-        "visible": policy.model.random_masking(batch, T, rng),
+        "visible": policy.model.random_masking(batch, T, np.random.default_rng(0)),
     }
-    opt = torch.optim.Adam(policy.parameters(), lr=1e-4)
 
-    def step():
+
+def pretrain_rates(policy, batch, repeats) -> dict:
+    """Sequences/s of three training steps on one fixed batch, timed interleaved (medians)."""
+    b = pretrain_batch(policy, batch)
+    default = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
+    reference = torch.optim.Adam(policy.parameters(), lr=1e-4)  # the per-tensor loop
+
+    def step(optimizer):
         loss, _ = policy(b)
-        opt.zero_grad()
+        optimizer.zero_grad()
         loss.backward()
-        opt.step()
+        optimizer.step()
 
-    return batch / timed(step, repeats)
+    def naive_step():
+        with attention(naive_attention):
+            step(default)
+
+    paths = {"default": lambda: step(default), "reference": lambda: step(reference), "naive": naive_step}
+    seconds = {k: [] for k in paths}
+    for fn in paths.values():
+        fn()  # warm-up
+    for _ in range(repeats):
+        for k, fn in paths.items():
+            t0 = time.perf_counter()
+            fn()
+            seconds[k].append(time.perf_counter() - t0)
+    return {k: batch / float(np.median(v)) for k, v in seconds.items()}
+
+
+def matmul_share(policy, batch, steps: int = 3) -> float:
+    """Share of a default training step's self CPU time in matrix products."""
+    from torch.profiler import profile
+
+    b = pretrain_batch(policy, batch)
+    optimizer = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
+    with profile() as prof:
+        for _ in range(steps):
+            loss, _ = policy(b)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    return sum(e.self_cpu_time_total for e in events if e.key in {"aten::mm", "aten::addmm", "aten::bmm"}) / total
 
 
 def step_flops(policy, batch) -> float:
     """FLOPs of one training step (forward and backward), as torch counts them."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
-    b = {
-        "states": torch.randn(batch, T, D),
-        "actions": torch.rand(batch, T, A) * 2 - 1,
-        "visible": policy.model.random_masking(batch, T, np.random.default_rng(0)),
-    }
+    b = pretrain_batch(policy, batch)
     with FlopCounterMode(display=False) as counter:
         loss, _ = policy(b)
         loss.backward()
@@ -116,10 +152,10 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     torch.manual_seed(0)
     policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
     cfg, D = policy.config, policy.config.obs_dim
-    fused = pretrain_rate(policy, batch, repeats)
-    with attention(naive_attention):
-        naive = pretrain_rate(policy, batch, repeats)
+    rates = pretrain_rates(policy, batch, repeats)
+    fused = rates["default"]
     flops = step_flops(policy, batch)
+    mm_share = matmul_share(policy, batch)
     achieved = flops * fused / batch
     peak = matmul_rate(cfg.width, batch * 2 * cfg.context, max(3, repeats))
     policy.eval()
@@ -156,8 +192,11 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "context": cfg.context,
         "pretrain_batch": batch,
         "pretrain_sequences_per_s": round(fused, 1),
-        "pretrain_sequences_per_s_naive_attention": round(naive, 1),
-        "pretrain_ratio_fused_over_naive": round(fused / naive, 3),
+        "pretrain_sequences_per_s_reference": round(rates["reference"], 1),
+        "pretrain_ratio_over_reference": round(fused / rates["reference"], 3),
+        "pretrain_sequences_per_s_naive_attention": round(rates["naive"], 1),
+        "pretrain_ratio_fused_over_naive": round(fused / rates["naive"], 3),
+        "train_matmul_share_of_step": round(mm_share, 3),
         "train_step_gflop": round(flops / 1e9, 3),
         "train_gflop_per_s": round(achieved / 1e9, 2),
         "matmul_gflop_per_s_same_width": round(peak / 1e9, 2),

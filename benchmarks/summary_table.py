@@ -4,10 +4,13 @@
 
 Reads `<results>/<domain>-reaching/benchmark.json` and `<results>/<domain>-prompting/benchmark.json`
 (written by `maskdp-zoo benchmark ... --out results/limit100/<domain>-<reaching|prompting>`) and
-prints, per domain, single-goal and multi-goal reaching (mean min-L2 distance, lower is better)
-and prompting at 60 steps (return as a fraction of the expert's, higher is better), mean ± std
-over the suite seeds. The best learned method of each row is in bold. With `--before DIR` (the
-same layout), each cell also shows the value in DIR and the table adds nothing else.
+prints, per domain, single-goal and multi-goal reaching (min-L2 distance, lower is better)
+and prompting at 60 steps (return as a fraction of the expert's, higher is better). Each cell
+is the IQM over every (suite seed, entry) score with its 95% stratified-bootstrap interval
+(`maskdp_zoo.evaluation.report.cell`); the best learned method of each row by IQM is in bold.
+The last column is closed-loop MaskDP's call against each other learned method: better or
+worse only where the two intervals do not overlap (`report.call`). With `--before DIR` (the
+same layout), each cell also shows the IQM in DIR.
 """
 
 from __future__ import annotations
@@ -16,6 +19,9 @@ import argparse
 import json
 from pathlib import Path
 
+from maskdp_zoo.evaluation import report
+
+OURS = "MaskDP (closed)"
 METHODS = ("MaskDP (closed)", "MaskDP (open)", "Goal-MLP", "Goal-GPT", "GPT", "random")
 ROWS = (
     ("goal", None, "single goal", "distance", min),
@@ -33,38 +39,53 @@ def load(results: Path, domain: str) -> list[dict]:
     return rows
 
 
-def cell(rows: list[dict], task: str, kind: str, horizon, method: str, metric: str):
+def result(rows: list[dict], task: str, kind: str, horizon, method: str) -> dict | None:
     for r in rows:
         if (r["task"], r["kind"], r.get("horizon"), r["method"]) == (task, kind, horizon, method):
-            s = r["summary"][metric]
-            return s["mean"], s["std"], len(r["seeds"])
+            return r
     return None
+
+
+SHORT = {"better": "better than", "worse": "worse than"}
+
+
+def verdict(ours: dict | None, others: dict[str, dict], lower: bool) -> str:
+    if ours is None or not ours.get("intervals"):
+        return ""
+    parts = []
+    for m, r in others.items():
+        if r.get("intervals"):
+            c = report.call(ours, r, lower)
+            parts.append(f"{SHORT[c]} {m}" if c in SHORT else f"overlaps {m}")
+    return "; ".join(parts)
 
 
 def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
-    out = [f"| {domain} | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    out = [f"| {domain} | " + " | ".join(methods) + " | closed-loop MaskDP |", "|---|" + "---|" * (len(methods) + 1)]
     for task in tasks:
         for kind, horizon, label, metric, best in ROWS:
-            cells = {m: cell(rows, task, kind, horizon, m, metric) for m in methods}
+            cells = {m: result(rows, task, kind, horizon, m) for m in methods}
             if not any(cells.values()):
                 continue
-            learned = [c[0] for m, c in cells.items() if c and m != "random"]
-            top = best(learned) if learned else None
+            learned = {m: report._center(c, metric) for m, c in cells.items() if c and m != "random"}
+            top = best(learned.values()) if learned else None
             texts = []
             for m in methods:
                 c = cells[m]
                 if c is None:
                     texts.append("")
                     continue
-                text = f"{c[0]:.2f} ± {c[1]:.2f}" if c[2] > 1 else f"{c[0]:.2f}"
-                if m != "random" and c[0] == top:
+                text = report.cell(c, metric)
+                if m in learned and learned[m] == top:
                     text = f"**{text}**"
-                old = cell(before, task, kind, horizon, m, metric) if before is not None else None
+                old = result(before, task, kind, horizon, m) if before is not None else None
                 if old is not None:
-                    text += f" (was {old[0]:.2f})"
+                    text += f" (was {report._center(old, metric):.2f})"
                 texts.append(text)
+            others = {m: c for m, c in cells.items() if c and m not in ("random", OURS, "MaskDP (open)")}
+            texts.append(verdict(cells.get(OURS), others, best is min))
             out.append(f"| {task} {label} | " + " | ".join(texts) + " |")
     return "\n".join(out)
 

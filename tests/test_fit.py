@@ -72,6 +72,39 @@ def test_same_seed_same_weights(dataset):
     assert not all(torch.equal(runs["a"][k], runs["c"][k]) for k in runs["a"])
 
 
+def test_fused_adam_matches_the_per_tensor_loop(dataset):
+    """fit's fast path (torch's fused Adam) against the reference it replaced (the per-tensor
+    loop), from the same weights on the same batches: the same loss and gradients on the
+    first batch, and weights within 1e-5 after 20 steps at lr 1e-3."""
+    from maskdp_zoo.training.fit import make_optimizer
+
+    policies = {"fused": make_policy(), "loop": make_policy()}
+    optimizers = {
+        "fused": make_optimizer(policies["fused"], TrainConfig(lr=1e-3), torch.device("cpu")),
+        "loop": torch.optim.Adam(policies["loop"].parameters(), lr=1e-3),
+    }
+    assert optimizers["fused"].defaults["fused"] and not optimizers["loop"].defaults["fused"]
+    stats = dataset.state_stats()
+    for policy in policies.values():
+        policy.set_normalization(stats)
+    for step in range(20):
+        grads = {}
+        for name, policy in policies.items():
+            batch = policy.sample_batch(dataset, 16, np.random.default_rng(step))
+            loss, _ = policy(batch)
+            optimizers[name].zero_grad()
+            loss.backward()
+            grads[name] = (loss.detach(), [p.grad.clone() for p in policy.parameters()])
+            optimizers[name].step()
+        if step == 0:
+            assert torch.equal(grads["fused"][0], grads["loop"][0])
+            assert all(torch.equal(a, b) for a, b in zip(grads["fused"][1], grads["loop"][1]))
+    # attention key biases excepted: their true gradient is zero, so Adam scales rounding noise
+    for (k, a), b in zip(policies["fused"].state_dict().items(), policies["loop"].state_dict().values()):
+        keep = ~SelfAttention.key_bias_mask(k, a)
+        torch.testing.assert_close(a[keep], b[keep], rtol=0, atol=1e-5, msg=k)
+
+
 def test_resume_after_interrupt_is_exact(dataset, tmp_path):
     args = dict(steps=40, log_every=5, checkpoint_every=10, **FAST)
     whole = make_policy()

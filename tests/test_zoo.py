@@ -133,7 +133,13 @@ def test_benchmark_update_cards_writes_each_models_results_and_command(zoo, tmp_
     card = (zoo / "checkpoints" / "goal-mlp-cheetah" / "README.md").read_text()
     assert "## Training" in card and "20 steps, batch 8" in card  # the rest of the card is kept
     assert f"Printed by `maskdp-zoo {' '.join(argv)}`" in card
-    assert "| cheetah-run | Goal-MLP | " in card and "MaskDP" not in card.split("## Results")[1]
+    results = card.split("## Results")[1]
+    assert "| cheetah-run | Goal-MLP | " in card and "| MaskDP" not in results  # its own rows only
+    # ... and its calls against the other methods of the run, by interval
+    rows = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "results.json").read_text())
+    assert set(rows[0]["calls"]) == {"MaskDP (closed)", "MaskDP (open)", "Goal-GPT"}
+    said = {"better": "better than", "worse": "worse than", "overlap": "overlaps"}[rows[0]["calls"]["Goal-GPT"]]
+    assert f"{rows[0]['task']}: Goal-MLP " in results and f"{said} Goal-GPT" in results
     assert card.count("## Results") == 1 and "Not measured yet" not in card
     maskdp_card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
     assert "| cheetah-run_backward | MaskDP (open) | " in maskdp_card

@@ -81,25 +81,43 @@ def interval_table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _said(verdict: str, method: str) -> str:
+    return f"{verdict} than {method}" if verdict != "overlap" else f"overlaps {method}"
+
+
+def _where(r: dict) -> str:
+    return r["task"] + (f", {r['horizon']} steps" if r["kind"] == "prompt" else "")
+
+
+def calls_against(results: list[dict], row: dict) -> dict[str, str]:
+    """`row`'s call ("better", "worse", "overlap") against every other learned method measured
+    on the same kind, task and horizon in `results`."""
+    if not row.get("intervals") or row["kind"] not in KINDS:
+        return {}
+    lower = KINDS[row["kind"]][1]
+    where = (row["kind"], row["task"], row.get("horizon"))
+    return {
+        r["method"]: call(row, r, lower)
+        for r in results
+        if (r["kind"], r["task"], r.get("horizon")) == where
+        and r["method"] not in (row["method"], "random")
+        and r.get("intervals")
+    }
+
+
 def calls(results: list[dict], ours: str = "MaskDP (closed)") -> str:
-    """Win/loss of `ours` against every other learned method, task by task, by IQM interval."""
+    """Win/loss of `ours` against every other learned method, task by task, by IQM interval.
+    Rows that carry their own "calls" (a model card's rows, measured against the other methods
+    of their run) are listed with those instead."""
     lines = []
-    for kind, (key, lower, title) in KINDS.items():
-        groups: dict[tuple, dict[str, dict]] = {}
+    for kind, (_, _, title) in KINDS.items():
         for r in results:
-            if r["kind"] == kind and r.get("intervals"):
-                groups.setdefault((r["task"], r.get("horizon")), {})[r["method"]] = r
-        for (task, horizon), by in groups.items():
-            if ours not in by:
+            if r["kind"] != kind:
                 continue
-            verdicts = [
-                f"{call(by[ours], r, lower)} than {m}" if call(by[ours], r, lower) != "overlap" else f"overlaps {m}"
-                for m, r in by.items()
-                if m not in (ours, "random")
-            ]
+            verdicts = r.get("calls") or (calls_against(results, r) if r["method"] == ours else {})
             if verdicts:
-                where = task + (f", {horizon} steps" if kind == "prompt" else "")
-                lines.append(f"- {title}, {where}: {ours} " + "; ".join(verdicts) + ".")
+                said = "; ".join(_said(v, m) for m, v in verdicts.items())
+                lines.append(f"- {title}, {_where(r)}: {r['method']} {said}.")
     if not lines:
         return ""
     return "\n".join(

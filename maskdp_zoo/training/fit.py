@@ -25,6 +25,7 @@ from maskdp_zoo.training.checkpoint import (
 )
 
 _ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for an exact resume
+FUSED_DEVICES = ("cpu", "cuda")  # where fit uses torch's fused Adam kernel
 
 
 def fit(
@@ -111,10 +112,7 @@ def fit(
     policy.to(device).train()
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    opt_cls, extra = (
-        (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
-    )
-    optimizer = opt_cls(policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), **extra)
+    optimizer = make_optimizer(policy, cfg, device)
     train_args = {k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(cfg).items() if k in _ARGS}
 
     step, history, accum, wall = 0, [], {}, 0.0
@@ -276,6 +274,17 @@ def check_dataset(policy, dataset) -> str | None:
         )
     dataset.check_values()
     return dataset.fingerprint()
+
+
+def make_optimizer(policy, cfg: TrainConfig, device: torch.device) -> torch.optim.Optimizer:
+    """Adam (AdamW when weight_decay > 0) over the policy's parameters. On CPU and CUDA it is
+    torch's fused kernel, one call per step instead of a Python loop over every tensor: the
+    same update up to float rounding, 5x faster on the zoo's model (`benchmarks/model_speed.py`)."""
+    opt_cls, extra = (
+        (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
+    )
+    extra["fused"] = torch.device(device).type in FUSED_DEVICES
+    return opt_cls(policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), **extra)
 
 
 def check_finite(step: int, loss: torch.Tensor, policy, run_dir) -> None:

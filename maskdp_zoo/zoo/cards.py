@@ -2,15 +2,15 @@
 
 `maskdp-zoo benchmark --update-cards` calls `update_cards` with its results. Every model that
 was evaluated keeps its rows in `checkpoints/<name>/results.json`, each with the command that
-printed it, the sha256 of the weights it measured and the acting fields of the config it acted
-with (`goal_slack`, `goal_history`, ...); a new run replaces the rows it measured again (same
-kind, task, method, horizon) and keeps the others, so results measured by separate commands add
-up. Rows measured on other weights (the model was retrained since), with other acting fields
-(its config.json was changed since) or on another software stack (rollouts differ) are dropped,
-so a card never shows numbers its checkpoint
-does not give. The card's
-"## Results" section is then rendered from that file, one table group per command; the rest of
-the card is kept. Files are rewritten atomically.
+printed it, the sha256 of the weights it measured, the acting fields of the config it acted
+with (`goal_slack`, `goal_history`, ...) and its win/loss calls against the other methods of
+that run (by 95% IQM interval: better / worse only where they do not overlap). A new run
+replaces the rows it measured again (same kind, task, method, horizon) and keeps the others,
+so results measured by separate commands add up. Rows measured on other weights (the model
+was retrained since), with other acting fields (its config.json was changed since) or on
+another software stack (rollouts differ) are dropped, so a card never shows numbers its
+checkpoint does not give. The card's "## Results" section is then rendered from that file,
+one table group per command; the rest of the card is kept. Files are rewritten atomically.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import json
 from pathlib import Path
 
 from maskdp_envs import stack
-from maskdp_zoo.evaluation.report import markdown
+from maskdp_zoo.evaluation.report import calls_against, markdown
 from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import ACTING_FIELDS, ActingConfig
@@ -78,7 +78,14 @@ def update_cards(results: list[dict], command: str, root: str | Path | None = No
             raise FileNotFoundError(f"no checkpoint folder {folder} for model {name!r}")
         weights, acting = weights_sha256(folder), acting_fields(folder)
         new = [
-            {**r, "command": command, "weights_sha256": weights, "acting": acting, "stack": stack.current()}
+            {
+                **r,
+                "calls": calls_against(results, r),  # against the other methods of this run
+                "command": command,
+                "weights_sha256": weights,
+                "acting": acting,
+                "stack": stack.current(),
+            }
             for r in results
             if r.get("model") == name
         ]
