@@ -1,6 +1,12 @@
-"""Where the time goes: shares of a TD3 update and of the 16-env evaluation harness.
+"""Where the time goes: shares of a MaskDP training step, of a TD3 update and of the 16-env
+evaluation harness.
 
-    python benchmarks/profile_shares.py [--updates 100] [--entries 64]
+    python benchmarks/profile_shares.py [--steps 10] [--updates 100] [--entries 64]
+
+- MaskDP pretraining (walker dimensions, batch 64, `fit`'s step with its fused Adam), at the
+  zoo's and the paper's size: torch's profiler over `--steps` steps; prints the share of self
+  CPU time in matrix products, GELU (forward and backward), attention (forward and backward),
+  copies, LayerNorm and the optimiser step.
 
 - TD3 (walker-walk, batch 256, 2x256 MLPs, one thread): torch's profiler over `--updates`
   updates; prints the share of self CPU time in matrix products (addmm, mm) and in the
@@ -51,6 +57,51 @@ def td3_shares(updates: int) -> dict:
     return {"matmul_share": round(share({"aten::addmm", "aten::mm"}), 3), "optimizer_step_share": round(optim, 3)}
 
 
+def maskdp_training_shares(preset_name: str, steps: int) -> dict:
+    from torch.profiler import profile
+
+    from maskdp_zoo import MaskDP, preset
+    from maskdp_zoo.models.configs import TrainConfig
+    from maskdp_zoo.training.fit import make_optimizer
+
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
+    T = policy.config.context
+    batch = {
+        "states": torch.randn(64, T, 24),
+        "actions": torch.rand(64, T, 6) * 2 - 1,
+        "visible": policy.model.random_masking(64, T, np.random.default_rng(0)),
+    }
+    optimizer = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
+
+    def step():
+        loss, _ = policy(batch)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+
+    step()
+    with profile() as prof:
+        for _ in range(steps):
+            step()
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+
+    def share(pred) -> float:
+        return round(sum(e.self_cpu_time_total for e in events if pred(e.key)) / total, 3)
+
+    return {
+        "matmul_share": share(lambda k: k in {"aten::mm", "aten::addmm", "aten::bmm"}),
+        "gelu_share": share(lambda k: k.startswith("aten::gelu")),
+        "attention_share": share(lambda k: "scaled_dot_product" in k),
+        "copy_share": share(lambda k: k in {"aten::copy_", "aten::_to_copy"}),
+        "layer_norm_share": share(lambda k: "layer_norm" in k),
+        "optimizer_step_share": round(
+            sum(e.cpu_time_total for e in events if e.key.startswith("Optimizer.step")) / total, 3
+        ),
+    }
+
+
 def harness_shares(entries: int) -> dict:
     import maskdp_zoo
     from maskdp_zoo.evaluation import run_suite
@@ -78,11 +129,14 @@ def harness_shares(entries: int) -> dict:
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--steps", type=int, default=10, help="MaskDP training steps profiled (3 at paper size)")
     p.add_argument("--updates", type=int, default=100)
     p.add_argument("--entries", type=int, default=64)
     p.add_argument("--threads", type=int, default=1)
     args = p.parse_args()
     torch.set_num_threads(args.threads)
+    for name, steps in (("zoo", args.steps), ("paper", max(1, min(3, args.steps)))):
+        print(json.dumps({f"maskdp_training_{name}": maskdp_training_shares(name, steps)}), flush=True)
     print(json.dumps({"td3_update": td3_shares(args.updates)}), flush=True)
     print(json.dumps({"harness_16_envs": harness_shares(args.entries)}), flush=True)
 
