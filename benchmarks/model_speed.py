@@ -14,9 +14,11 @@ Per preset:
   FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
   FLOPs in the same process, and the share of the step's time spent in matrix products
   (torch's profiler): 1 / that share bounds what any removal of the other work can gain;
-- closed-loop decision latency of `act()` at batch 1 against the bare model forward on the
-  same query (ratio act / forward), and the latency of one batch-32 call against 32
-  single-env calls (ratio 32 single / batched).
+- closed-loop decision latency of `act()` at batch 1 against the bare model forward it runs
+  on the same query, which decodes only the next action's token in the decoder's last block
+  (ratio act / forward; the full inpainting is timed beside it), and the latency of one
+  batch-32 call against 32 single-env calls (ratio 32 single / batched), with the batch-32
+  call that decodes every token (open loop's first plan) beside it.
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -65,6 +67,21 @@ def timed(fn, repeats):
     return (time.perf_counter() - t0) / repeats
 
 
+def interleaved(paths: dict, repeats: int) -> dict:
+    """Median seconds per call of each path, timed in turns (the order rotating every round),
+    so that load on a shared machine falls on all of them alike."""
+    names = list(paths)
+    seconds = {k: [] for k in names}
+    for fn in paths.values():
+        fn()  # warm-up
+    for r in range(repeats):
+        for k in names[r % len(names) :] + names[: r % len(names)]:
+            t0 = time.perf_counter()
+            paths[k]()
+            seconds[k].append(time.perf_counter() - t0)
+    return {k: float(np.median(v)) for k, v in seconds.items()}
+
+
 def pretrain_batch(policy, batch):
     T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
     return {
@@ -91,15 +108,7 @@ def pretrain_rates(policy, batch, repeats) -> dict:
             step(default)
 
     paths = {"default": lambda: step(default), "reference": lambda: step(reference), "naive": naive_step}
-    seconds = {k: [] for k in paths}
-    for fn in paths.values():
-        fn()  # warm-up
-    for _ in range(repeats):
-        for k, fn in paths.items():
-            t0 = time.perf_counter()
-            fn()
-            seconds[k].append(time.perf_counter() - t0)
-    return {k: batch / float(np.median(v)) for k, v in seconds.items()}
+    return {k: batch / v for k, v in interleaved(paths, repeats).items()}
 
 
 def matmul_share(policy, batch, steps: int = 3) -> float:
@@ -136,6 +145,16 @@ def matmul_rate(width: int, rows: int, repeats: int) -> float:
     x, w = torch.randn(rows, width), torch.randn(width, 4 * width)
     seconds = timed(lambda: torch.mm(x, w), repeats)
     return 2.0 * rows * width * 4 * width / seconds
+
+
+@contextlib.contextmanager
+def policy_mode(policy, mode):
+    saved = policy.mode
+    policy.mode = mode
+    try:
+        yield
+    finally:
+        policy.mode = saved
 
 
 def goal_obs(n, D, budget=20, seed=0):
@@ -180,12 +199,25 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     policy.reset()
     tensors = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)]
 
-    def forward1():
-        with torch.no_grad():
-            policy.model.inpaint(*tensors)
+    first, length = torch.tensor([q.first]), torch.tensor([len(q)])
 
-    lat1, fwd1, lat32 = timed(act1, repeats), timed(forward1, repeats), timed(act32, repeats)
-    loop = timed(loop32, max(2, repeats // 4))
+    def forward1():  # the model call closed-loop act makes: the next action's token only
+        with torch.no_grad():
+            policy.model.inpaint(*tensors, length, read_actions=first)
+
+    def full1():  # the whole inpainting
+        with torch.no_grad():
+            policy.model.inpaint(*tensors, length)
+
+    def full32():  # a batch-32 call decoding every token (open loop's first plan)
+        policy.reset()
+        with policy_mode(policy, "open-loop"):
+            policy.act(many, kind="goal")
+
+    t = interleaved({"act1": act1, "forward1": forward1, "full1": full1}, 10 * repeats)
+    lat1, fwd1, whole1 = t["act1"], t["forward1"], t["full1"]
+    t = interleaved({"act32": act32, "full32": full32, "loop32": loop32}, max(3, repeats // 2))
+    lat32, whole32, loop = t["act32"], t["full32"], t["loop32"]
     return {
         "preset": preset_name,
         "width": cfg.width,
@@ -204,6 +236,9 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "decision_ms_batch1": round(lat1 * 1e3, 2),
         "bare_forward_ms_batch1": round(fwd1 * 1e3, 2),
         "decision_ratio_act_over_forward": round(lat1 / fwd1, 3),
+        "full_inpainting_ms_batch1": round(whole1 * 1e3, 2),
+        "next_action_forward_speedup_over_full_batch1": round(whole1 / fwd1, 3),
+        "decision_ms_batch32_full_decoding": round(whole32 * 1e3, 2),
         "decision_ms_batch32": round(lat32 * 1e3, 2),
         "decision_ms_32_single_calls": round(loop * 1e3, 2),
         "decision_ratio_32_single_over_batched": round(loop / lat32, 3),

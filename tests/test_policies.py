@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import gymnasium as gym
@@ -89,6 +90,31 @@ def test_maskdp_modes_plan_and_queue(mode, suite_paths):
         q = query_of(policy, obs["observation"], [obs["desired_goal"]], obs["time_left"], 0)[0]
         plan = policy.inpaint(q.states, q.actions, q.state_mask, q.action_mask)[1]
         np.testing.assert_allclose(actions[: len(plan) - 1], plan[:-1], atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["goal", "multigoal", "prompt"])
+def test_closed_loop_reads_only_the_next_action_and_gets_the_full_inpaintings(kind, suite_paths):
+    """Closed loop decodes only the executed action's token in the decoder's last block; over a
+    batched rollout with the bundled weights, that action equals the full inpainting's."""
+    policy = maskdp_zoo.from_pretrained("maskdp-walker")
+    path = suite_paths[("walker", "walk", kind)]
+    venv = gym.vector.SyncVectorEnv([lambda: gym.make(f"maskdp/walker-walk-{kind}-v0", suite=path)] * 4)
+    obs, _ = venv.reset(seed=0)
+    policy.reset()
+    worst = 0.0
+    for t in range(12):
+        ref = copy.deepcopy(policy)  # its queries now, leaving the acting policy's memory as it is
+        if t == 0:
+            ref.reset()
+        memories = [ref._memory_of(i, float(obs["time_left"][i].max())) for i in range(4)]
+        queries = [ref._query(kind, obs, i, memories[i]) for i in range(4)]
+        fast = ref._inpaint_queries(queries, first_only=True)
+        full = [plan[q.first] for q, plan in zip(queries, ref._inpaint_queries(queries))]
+        worst = max(worst, max(float(np.abs(a - b).max()) for a, b in zip(fast, full)))
+        actions, _ = policy.predict(obs, None, episode_start=np.full(4, t == 0))
+        np.testing.assert_array_equal(actions, np.stack(fast))  # what act executes
+        obs, *_ = venv.step(actions)
+    assert worst < 1e-5, worst
 
 
 def test_inpaint_keeps_known_tokens_and_interpolates_long_queries():

@@ -48,11 +48,27 @@ class SelfAttention(nn.Module):
         self.qkv = nn.Linear(width, 3 * width)
         self.proj = nn.Linear(width, width)
 
-    def forward(self, x: torch.Tensor, causal: bool = False, attn_mask: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        x: torch.Tensor,
+        causal: bool = False,
+        attn_mask: torch.Tensor | None = None,
+        queries: torch.Tensor | None = None,
+    ) -> torch.Tensor:
+        """x [B, L, W] -> [B, L, W]. With `queries` [B, Q, W], only those query tokens attend
+        (to all of x), giving [B, Q, W]: the same as the full output's rows for them, up to
+        float rounding, at a fraction of the cost (for bidirectional attention only)."""
         B, L, W = x.shape
-        q, k, v = self.qkv(x).view(B, L, 3, self.heads, W // self.heads).permute(2, 0, 3, 1, 4)  # 3 x [B, h, L, W/h]
+        if queries is None:
+            q, k, v = self.qkv(x).view(B, L, 3, self.heads, W // self.heads).permute(2, 0, 3, 1, 4)  # [B, h, L, W/h]
+        else:
+            if causal:
+                raise ValueError("attention for chosen queries is bidirectional; causal=True is not supported")
+            weight, bias = self.qkv.weight, self.qkv.bias
+            q = F.linear(queries, weight[:W], bias[:W]).view(B, -1, self.heads, W // self.heads).transpose(1, 2)
+            k, v = F.linear(x, weight[W:], bias[W:]).view(B, L, 2, self.heads, W // self.heads).permute(2, 0, 3, 1, 4)
         y = F.scaled_dot_product_attention(q, k, v, attn_mask=attn_mask, is_causal=causal and attn_mask is None)
-        return self.proj(y.transpose(1, 2).reshape(B, L, W))
+        return self.proj(y.transpose(1, 2).reshape(B, -1, W))
 
 
 class Block(nn.Module):
@@ -62,8 +78,15 @@ class Block(nn.Module):
         self.attn = SelfAttention(width, heads)
         self.mlp = nn.Sequential(nn.Linear(width, mlp_ratio * width), nn.GELU(), nn.Linear(mlp_ratio * width, width))
 
-    def forward(self, x, causal: bool = False, attn_mask=None):
-        x = x + self.attn(self.ln1(x), causal=causal, attn_mask=attn_mask)
+    def forward(self, x, causal: bool = False, attn_mask=None, rows: torch.Tensor | None = None):
+        """x [B, L, W] -> [B, L, W]; with `rows` [B], only token rows[b] of each row b comes
+        out, [B, 1, W] (every token is still attended to)."""
+        h = self.ln1(x)
+        if rows is None:
+            x = x + self.attn(h, causal=causal, attn_mask=attn_mask)
+        else:
+            pick = (torch.arange(len(x), device=x.device), rows)
+            x = x[pick][:, None] + self.attn(h, causal=causal, attn_mask=attn_mask, queries=h[pick][:, None])
         return x + self.mlp(self.ln2(x))
 
 
@@ -75,9 +98,12 @@ class Transformer(nn.Module):
         self.blocks = nn.ModuleList(Block(width, heads) for _ in range(depth))
         self.ln = nn.LayerNorm(width)
 
-    def forward(self, x, causal: bool = False, attn_mask=None):
-        for block in self.blocks:
-            x = block(x, causal=causal, attn_mask=attn_mask)
+    def forward(self, x, causal: bool = False, attn_mask=None, rows: torch.Tensor | None = None):
+        """x [B, L, W] -> [B, L, W]; with `rows` [B], only the output at token rows[b] of each
+        row, [B, 1, W]: the last block then computes nothing else (acting reads one token)."""
+        last = len(self.blocks) - 1
+        for i, block in enumerate(self.blocks):
+            x = block(x, causal=causal, attn_mask=attn_mask, rows=rows if i == last else None)
         return self.ln(x)
 
 

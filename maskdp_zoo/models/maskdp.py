@@ -88,12 +88,19 @@ class MaskDPModel(nn.Module):
         return self.encoder(x, attn_mask=attn), pad
 
     def forward_decoder(
-        self, latent: torch.Tensor, visible: torch.Tensor, valid: torch.Tensor | None = None
+        self,
+        latent: torch.Tensor,
+        visible: torch.Tensor,
+        valid: torch.Tensor | None = None,
+        read_actions: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Put encoded tokens back in place among mask tokens and decode the full sequence.
 
         latent [B, K, W], visible [B, L] -> predicted states [B, T, D], actions [B, T, A].
         `valid` [B, L] (optional) marks positions that exist; others are kept out of attention.
+        `read_actions` [B] (optional): only the action at step read_actions[b] of each row is
+        wanted; returns (None, actions [B, A]), and the decoder's last block computes only
+        that token's output (what closed-loop acting reads).
         """
         B, L = visible.shape
         rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
@@ -103,13 +110,15 @@ class MaskDPModel(nn.Module):
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
         x = x + self.positions(L, None if valid is None else valid.sum(1))
         attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
+        if read_actions is not None:  # the action token of step t sits at 2t + 1
+            return None, self.action_head(self.decoder(x, attn_mask=attn, rows=2 * read_actions + 1)[:, 0])
         s_out, a_out = split(self.decoder(x, attn_mask=attn))
         return self.state_head(s_out), self.action_head(a_out)
 
-    def forward(self, states, actions, visible, valid=None):
+    def forward(self, states, actions, visible, valid=None, read_actions=None):
         lengths = None if valid is None else valid.sum(1)
         latent, _ = self.forward_encoder(self.embed(states, actions, lengths), visible)
-        return self.forward_decoder(latent, visible, valid)
+        return self.forward_decoder(latent, visible, valid, read_actions)
 
     def forward_loss(self, states, actions, pred_states, pred_actions, visible) -> tuple[torch.Tensor, dict]:
         """MSE over all tokens, masked and visible (the paper's "total" loss), or over the
@@ -128,11 +137,12 @@ class MaskDPModel(nn.Module):
         return loss, {"loss": loss.item(), **logs}
 
     @torch.no_grad()
-    def inpaint(self, states, actions, state_mask, action_mask, length=None):
+    def inpaint(self, states, actions, state_mask, action_mask, length=None, read_actions=None):
         """Fill in the unknown tokens. states [B, T, D] (standardised), actions [B, T, A],
         state_mask / action_mask [B, T] bool, True = known (the tokens left visible to the
         encoder); `length` [B] (optional) = steps that exist in each row.
-        Returns the predicted states and actions, [B, T, D] and [B, T, A]."""
+        Returns the predicted states and actions, [B, T, D] and [B, T, A]; with
+        `read_actions` [B], only the action at that step of each row: (None, [B, A])."""
         states = torch.where(state_mask[..., None], states, torch.zeros_like(states))
         actions = torch.where(action_mask[..., None], actions, torch.zeros_like(actions))
         visible = interleave(state_mask[..., None], action_mask[..., None])[..., 0]
@@ -140,4 +150,4 @@ class MaskDPModel(nn.Module):
         if length is not None:
             step_ok = torch.arange(states.shape[1], device=states.device)[None] < length[:, None]
             valid = interleave(step_ok[..., None], step_ok[..., None])[..., 0]
-        return self.forward(states, actions, visible, valid)
+        return self.forward(states, actions, visible, valid, read_actions)

@@ -86,20 +86,28 @@ class MaskDP(Policy):
         for name, x, m in (("states", states, state_mask), ("actions", actions, action_mask)):
             if not np.all(np.isfinite(x[m])):
                 raise ValueError(f"known {name} contain NaN or inf")
-        s = self.normalize(to_tensor(np.where(state_mask[..., None], states, 0.0)))
-        lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
-        pred_s, pred_a = self.model.inpaint(
-            s, to_tensor(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths
-        )
+        pred_s, pred_a = self._model_inpaint(states, actions, state_mask, action_mask, length)
         out_s = np.where(state_mask[..., None], states, self.unnormalize(pred_s).numpy())
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
 
-    def _inpaint_queries(self, queries: list[Query]) -> list[np.ndarray]:
+    @torch.no_grad()
+    def _model_inpaint(self, states, actions, state_mask, action_mask, length, read_actions=None):
+        """The model's inpainting on checked numpy inputs (states in the simulator's units)."""
+        s = self.normalize(to_tensor(np.where(state_mask[..., None], states, 0.0)))
+        lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
+        read = None if read_actions is None else torch.as_tensor(np.asarray(read_actions), dtype=torch.long)
+        return self.model.inpaint(
+            s, to_tensor(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths, read
+        )
+
+    def _inpaint_queries(self, queries: list[Query], first_only: bool = False) -> list[np.ndarray]:
         """Run many queries of different lengths in one padded batch; returns each query's
         action plan [L, A]. Padding is kept out of attention, and a query longer than the
         trained context gets the positional table interpolated to its own length, so each
-        result is what the query gives alone."""
+        result is what the query gives alone. With `first_only`, each query's action at its
+        step `first` alone, [A] (what closed loop executes): the decoder's last block then
+        computes that token only, the same action up to float rounding (`tests/test_policies.py`)."""
         D, A = self.config.obs_dim, self.config.action_dim
         groups = {0: list(range(len(queries)))} if queries else {}
         plans: list[np.ndarray] = [None] * len(queries)  # type: ignore[list-item]
@@ -111,6 +119,14 @@ class MaskDP(Policy):
             for r, i in enumerate(idx):
                 q, n = queries[i], lengths[r]
                 S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n] = q.states, q.actions, q.state_mask, q.action_mask
+            if first_only:
+                first = np.array([queries[i].first for i in idx], np.int64)
+                _, acts = self._model_inpaint(S, Ac, sm, am, lengths, read_actions=first)
+                known = am[np.arange(len(idx)), first]
+                acts = np.where(known[:, None], Ac[np.arange(len(idx)), first], acts.numpy())
+                for r, i in enumerate(idx):
+                    plans[i] = acts[r]
+                continue
             _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
             for r, i in enumerate(idx):
                 plans[i] = acts[r, : lengths[r]]
@@ -154,8 +170,12 @@ class MaskDP(Policy):
         memories = [self._memory_of(i, float(obs["time_left"][i].max())) for i in range(N)]
         due = [i for i in range(N) if self.mode == "closed-loop" or not memories[i].plan]  # need a new plan
         queries = [self._query(kind, obs, i, memories[i]) for i in due]
-        for i, q, plan in zip(due, queries, self._inpaint_queries(queries)):
-            memories[i].plan = list(plan[q.first : max(q.end, q.first + 1)])
+        if self.mode == "closed-loop":  # only each query's next action is executed
+            for i, action in zip(due, self._inpaint_queries(queries, first_only=True)):
+                memories[i].plan = [action]
+        else:
+            for i, q, plan in zip(due, queries, self._inpaint_queries(queries)):
+                memories[i].plan = list(plan[q.first : max(q.end, q.first + 1)])
         actions = np.zeros((N, self.config.action_dim), np.float32)
         for i, mem in enumerate(memories):
             actions[i] = mem.plan.pop(0)
