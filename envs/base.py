@@ -236,6 +236,30 @@ class DMControlEnv(gym.Env):
             self._info(info.get("timestep.discount", 1.0)),
         )
 
+    def advance(self, action) -> tuple[np.ndarray, bool]:
+        """`step` without the task's reward, for envs that score something else (the goal
+        envs): returns (flat observation, whether dm-control's episode ended). The physics and
+        observation are exactly `step`'s; what is skipped is the reward, shimmy's conversion
+        of the time step and the info dict, about a third of a walker step's time."""
+        self._check_open()
+        action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
+        dm = self._dm
+        if dm._reset_next_step:
+            raise RuntimeError(
+                f"step() called after the {self.spec_info.name} episode ended (dm-control's "
+                "1000-step limit) or before reset(); call reset()"
+            )
+        # dm_control.rl.control.Environment.step, less get_reward
+        dm._task.before_step(np.clip(action, -1.0, 1.0), dm._physics)
+        dm._physics.step(dm._n_sub_steps)
+        dm._task.after_step(dm._physics)
+        obs = self._flatten(dm._task.get_observation(dm._physics))
+        dm._step_count += 1
+        ended = dm._step_count >= dm._step_limit or dm._task.get_termination(dm._physics) is not None
+        if ended:
+            dm._reset_next_step = True
+        return obs, ended
+
     def _check_open(self) -> None:
         if self._closed:
             raise RuntimeError(f"this {self.spec_info.name} env was closed; make a new one")

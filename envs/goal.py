@@ -93,7 +93,7 @@ class GoalReachingEnv(SuiteEnv):
     def step(self, action):
         if self._t >= self._budget:
             raise RuntimeError("step() called after the budget ran out; call reset()")
-        obs, _, _, _, _ = self.task_env.step(action)
+        obs, _ = self.task_env.advance(action)  # the task's reward is not this env's
         self._t += 1
         dist = l2(obs, self._goal)
         self._min = min(self._min, float(dist))

@@ -108,7 +108,7 @@ class MultiGoalEnv(SuiteEnv):
         if self._t >= self._deadlines[-1]:
             raise RuntimeError("step() called after the last deadline; call reset()")
         k = self._current()
-        obs, _, _, _, _ = self.task_env.step(action)
+        obs, _ = self.task_env.advance(action)  # the task's reward is not this env's
         self._t += 1
         dist = l2(obs, self._goals[k])
         self._mins[k] = min(self._mins[k], float(dist))

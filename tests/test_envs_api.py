@@ -137,3 +137,24 @@ def test_a_reused_simulator_behaves_like_a_fresh_one(domain, task):
     np.testing.assert_array_equal(rollout(reused), expected)
     with pytest.raises(RuntimeError, match="was closed; make a new one"):
         fresh.step(np.zeros(fresh.action_space.shape, np.float32))
+
+
+@pytest.mark.parametrize("domain,task", [("walker", "walk"), ("cheetah", "run"), ("quadruped", "walk")])
+def test_advance_steps_exactly_as_step_without_the_reward(domain, task):
+    """The goal envs' `advance` skips the task's reward; physics and observations stay `step`'s,
+    bit for bit, through dm-control's 1000-step end."""
+    envs = [DMControlEnv(domain, task), DMControlEnv(domain, task)]
+    for env in envs:
+        env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    steps = 1000 if domain == "walker" else 60
+    for t in range(steps):
+        action = rng.uniform(-1.2, 1.2, envs[0].action_space.shape).astype(np.float32)  # clipped by both
+        obs, _, _, truncated, info = envs[0].step(action)
+        fast, ended = envs[1].advance(action)
+        assert np.array_equal(obs, fast) and np.array_equal(info["physics"], envs[1].get_physics_state()), t
+        assert ended == truncated
+    if domain == "walker":
+        assert ended
+        with pytest.raises(RuntimeError, match="call reset"):
+            envs[1].advance(action)
