@@ -132,7 +132,8 @@ def test_resume_continues_step_count_and_appends_logs(tiny_run, tmp_path):
     resumed = train(_run(tmp_path, steps=1200), TINY, log=lambda s: None)
     assert resumed.step == 1200 and resumed.stopped == "steps"
     meta, _ = load_checkpoint(tmp_path / "run")
-    assert meta["step"] == 1200 and meta["episodes"] > 6
+    # 6 episodes of 100 steps before, 6 after; the one the 100 refill steps make is not counted
+    assert meta["step"] == 1200 and meta["episodes"] == 12
     after = _rows(tmp_path / "run" / "eval.csv")
     assert [r["step"] for r in after] == ["300", "600", "900", "1200"]
     assert after[:2] == before  # appended, not overwritten

@@ -139,10 +139,11 @@ class _Collector:
     def __init__(self, env, replay: NStepReplay, seed: int, episodes: int, episode_steps: int, recorder=None):
         self.env, self.replay, self.seed, self.episodes = env, replay, seed, episodes
         self.episode_steps, self.recorder = episode_steps, recorder
+        self.refilling, self.refill_episodes = False, 0  # episodes that end while refilling are not counted
         self._begin()
 
     def _begin(self) -> None:
-        self.obs, info = self.env.reset(seed=(self.seed * 100_003 + self.episodes) % 2**31)
+        self.obs, info = self.env.reset(seed=(self.seed * 100_003 + self.episodes + self.refill_episodes) % 2**31)
         self.t = 0
         self.replay.end_episode()
         if self.recorder is not None:
@@ -159,7 +160,10 @@ class _Collector:
         if terminated or truncated:
             if self.recorder is not None:
                 self.recorder.end()
-            self.episodes += 1
+            if self.refilling:
+                self.refill_episodes += 1
+            else:
+                self.episodes += 1
             self._begin()
 
 
@@ -246,8 +250,10 @@ def train(
             f"refilling the replay buffer: {cfg.refill_steps} steps of the checkpointed policy "
             f"(exploration noise {cfg.exploration_std(state.step)}); not counted as training steps"
         )
+        collector.refilling = True
         for _ in range(cfg.refill_steps):
             collector.step(explore(collector.obs))
+        collector.refilling = False
 
     signals = _SignalFlag(handle_signals)
     session_start = time.time()
