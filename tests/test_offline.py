@@ -1,6 +1,8 @@
 """Offline RL finetuning (OfflineTD3): trunks from pretrained checkpoints, the windows it
 trains on, the TD3 step through `fit`, and acting in the plain task envs."""
 
+import shutil
+
 import numpy as np
 import pytest
 import torch
@@ -202,6 +204,13 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     before = csv.read_text()
     again = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # finished: nothing retrained or re-evaluated
     assert csv.read_text() == before and again["curve"] == out["curve"]
+    run = csv.parent
+    log = (run / "log.csv").read_text()
+    for path in [*run.glob("checkpoint*"), run / "snapshots"]:  # a finished run's training state leaves the tree
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    kept = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # still nothing retrained
+    assert (run / "log.csv").read_text() == log and not list(run.glob("checkpoint*"))
+    assert kept["curve"] == out["curve"] and isinstance(kept["policy"], OfflineTD3)
     measured = export_actor(out, tmp_path / "export", "test", episodes=2)
     loaded = from_pretrained(tmp_path / "export")
     assert isinstance(loaded, OfflineTD3) and loaded.config.init == "scratch"

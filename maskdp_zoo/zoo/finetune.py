@@ -116,7 +116,9 @@ def finetune(
     progress: bool = True,
 ) -> dict:
     """Train (or finish) one run and evaluate its snapshots; returns {"curve": [(step, mean,
-    std)], "run_dir", "policy"}."""
+    std)], "run_dir", "policy"}. A run whose returns.csv already holds every evaluation is
+    left alone, even with its training state removed; "policy" is then its final/ weights, or
+    None if those are gone too."""
     from maskdp_zoo.evaluation.returns import episode_returns
     from maskdp_zoo.fileio import append_csv, read_csv
     from maskdp_zoo.policies.offline import OfflineTD3
@@ -132,6 +134,11 @@ def finetune(
         meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
     policy = make_policy(method, domain, task, recipe.context, seed)
     snapshots = list(range(recipe.eval_every, recipe.steps + 1, recipe.eval_every))
+    csv = run_dir / "returns.csv"
+    done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
+    if done >= {0, *snapshots}:  # finished and evaluated; its training state may be gone
+        final = run_dir / "final"
+        return _result(csv, run_dir, OfflineTD3.from_pretrained(final) if final.is_dir() else None, meta)
     policy.fit(
         dataset,
         steps=recipe.steps,
@@ -143,8 +150,6 @@ def finetune(
         snapshot_at=snapshots,
         progress=progress,
     )
-    csv = run_dir / "returns.csv"
-    done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
     for step in [0, *snapshots]:
         if step in done:
             continue
@@ -163,12 +168,18 @@ def finetune(
                 "returns": " ".join(f"{x:.2f}" for x in r),
             },
         )
+    return _result(csv, run_dir, policy, meta)
+
+
+def _result(csv, run_dir, policy, meta) -> dict:
+    from maskdp_zoo.fileio import read_csv
+
     rows = sorted(read_csv(csv), key=lambda r: int(r["step"]))
     return {
         "curve": [(int(r["step"]), float(r["mean_return"]), float(r["std_return"])) for r in rows],
         "returns": {int(r["step"]): [float(x) for x in r["returns"].split()] for r in rows},
         "run_dir": str(run_dir),
-        "policy": policy,
+        "policy": policy,  # None when the run was already finished and evaluated
         "data_meta": meta,
     }
 
@@ -183,6 +194,8 @@ def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dic
     from maskdp_zoo.policies.offline import OfflineTD3
 
     policy = result["policy"]
+    if policy is None:
+        raise ValueError(f"{result['run_dir']} has no final weights left to export; train it again in another run dir")
     cfg = policy.config
     policy.save_dtype = torch.float16
     policy.save_pretrained(out_dir)
