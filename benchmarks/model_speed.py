@@ -9,7 +9,8 @@ Per preset:
   reference kept in this file: the same step with torch's per-tensor Adam loop, the
   implementation before the fused kernel; ratio = default / reference. Also the default
   path against attention written out as softmax(QK^T / sqrt(d)) V (ratio = fused / naive).
-  The three are timed interleaved, step by step, so load affects them alike;
+  The three are timed interleaved, step by step, so load affects them alike; and the
+  optimiser step alone, fused against the loop;
 - the training step's achieved FLOP/s (forward + backward FLOPs counted by torch's
   FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
   FLOPs in the same process, and the share of the step's time spent in matrix products
@@ -111,6 +112,18 @@ def pretrain_rates(policy, batch, repeats) -> dict:
     return {k: batch / v for k, v in interleaved(paths, repeats).items()}
 
 
+def optimizer_steps(policy, batch, repeats) -> dict:
+    """Milliseconds of one optimiser step alone (gradients in place, lr 0 so nothing drifts):
+    fit's fused Adam against the per-tensor loop."""
+    loss, _ = policy(pretrain_batch(policy, batch))
+    loss.backward()
+    fused = make_optimizer(policy, TrainConfig(lr=0.0), torch.device("cpu"))
+    loop = torch.optim.Adam(policy.parameters(), lr=0.0)
+    t = interleaved({"fused": fused.step, "loop": loop.step}, 10 * repeats)
+    policy.zero_grad(set_to_none=True)
+    return {k: v * 1e3 for k, v in t.items()}
+
+
 def matmul_share(policy, batch, steps: int = 3) -> float:
     """Share of a default training step's self CPU time in matrix products."""
     from torch.profiler import profile
@@ -175,6 +188,7 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     fused = rates["default"]
     flops = step_flops(policy, batch)
     mm_share = matmul_share(policy, batch)
+    opt_ms = optimizer_steps(policy, batch, repeats)
     achieved = flops * fused / batch
     peak = matmul_rate(cfg.width, batch * 2 * cfg.context, max(3, repeats))
     policy.eval()
@@ -229,6 +243,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "pretrain_sequences_per_s_naive_attention": round(rates["naive"], 1),
         "pretrain_ratio_fused_over_naive": round(fused / rates["naive"], 3),
         "train_matmul_share_of_step": round(mm_share, 3),
+        "optimizer_step_ms_fused": round(opt_ms["fused"], 3),
+        "optimizer_step_ms_per_tensor_loop": round(opt_ms["loop"], 3),
         "train_step_gflop": round(flops / 1e9, 3),
         "train_gflop_per_s": round(achieved / 1e9, 2),
         "matmul_gflop_per_s_same_width": round(peak / 1e9, 2),
