@@ -77,6 +77,24 @@ def test_mixed_dataset_records_its_proportions(expert_env):
     assert len(episode_paths(out)) == 3
 
 
+def test_mixed_v2_leaves_out_expert_level_snapshots(expert_env):
+    cfg_path = expert_env / "checkpoints" / "td3-walker-walk" / "config.json"
+    cfg = json.loads(cfg_path.read_text())
+    cfg["eval_mean_return"] = 900.0
+    cfg["snapshots"][0]["eval_mean_return"], cfg["snapshots"][1]["eval_mean_return"] = 120.0, 850.0
+    cfg_path.write_text(json.dumps(cfg))
+    write_manifest(cfg_path.parent)
+    out = build_dataset("walker", "walk", "mixed-v2", episodes=2, root=expert_env / "v2", progress=False)
+    meta = read_metadata(out)
+    assert {s["policy"] for s in meta["sources"]} == {"td3-walker-walk/snapshots/actor-step10.safetensors", "random"}
+    assert meta["snapshot_returns"] == {"snapshots/actor-step10.safetensors": 120.0} and meta["kind"] == "mixed-v2"
+    cfg["snapshots"][0]["eval_mean_return"] = 700.0  # nothing below half the expert's return is left
+    cfg_path.write_text(json.dumps(cfg))
+    write_manifest(cfg_path.parent)
+    with pytest.raises(ValueError, match="random episodes only"):
+        build_dataset("walker", "walk", "mixed-v2", episodes=2, root=expert_env / "v3", progress=False)
+
+
 def test_suites_from_heldout_load_by_name_and_goals_are_reachable(expert_env):
     assert cli(["collect", "--task", "walker-walk", "--dataset", "heldout", "--episodes", "2"]) == 0
     assert cli(["suites", "--task", "walker-walk", "--seeds", "0", "1", "--kinds", "goal", "prompt"]) == 0

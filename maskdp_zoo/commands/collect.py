@@ -26,7 +26,7 @@ def add_arguments(p):
     p.add_argument("--task", type=parse_tasks, required=True, help=TASKS_HELP)
     p.add_argument(
         "--dataset",
-        choices=["near-expert", "heldout", "mixed", "exploratory"],
+        choices=["near-expert", "heldout", "mixed", "mixed-v2", "exploratory"],
         help="build one of the zoo's datasets from the committed expert",
     )
     p.add_argument(
@@ -37,7 +37,7 @@ def add_arguments(p):
         "--episodes",
         type=positive_int,
         default=None,
-        help="1000-step episodes (default: near-expert 200, heldout 20, mixed 200; else 10)",
+        help="1000-step episodes (default: near-expert 200, heldout 20, mixed and mixed-v2 200; else 10)",
     )
     p.add_argument(
         "--noise",

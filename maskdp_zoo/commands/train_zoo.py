@@ -49,9 +49,9 @@ def add_arguments(p):
     p.add_argument(
         "--data",
         default="near-expert",
-        choices=["near-expert", "mixed"],
+        choices=["near-expert", "mixed", "mixed-v2"],
         help="pretraining data (default: near-expert, the zoo's); mixed trains <model>-mixed-<small|large>-<domain> "
-        "(small: the zoo scale)",
+        "(small: the zoo scale), mixed-v2 (no expert-level episodes) <model>-mixed-v2-<small|large>-<domain>",
     )
     p.add_argument(
         "--steps",

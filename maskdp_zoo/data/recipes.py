@@ -5,6 +5,8 @@
 - ``heldout``: the same policy and noise from other seeds; never trained on, suites come from it;
 - ``mixed``: rollouts of the expert's training snapshots (with the same noise) and of a
   uniform random policy, in equal shares; the shares are recorded in the metadata;
+- ``mixed-v2``: the same without expert-level data, as the paper's "mixed-v2": only the
+  snapshots whose recorded return is below `NO_EXPERT_BELOW` of the expert's, plus random;
 - ``exploratory``: task-free, low-return data for offline RL (an RND explorer plus random
   actions), relabelled for each task; see `maskdp_zoo.data.exploratory`.
 
@@ -32,9 +34,10 @@ from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
 
-RECIPES = ("near-expert", "heldout", "mixed", "exploratory")
-SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000}
-DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200}
+RECIPES = ("near-expert", "heldout", "mixed", "mixed-v2", "exploratory")
+SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000, "mixed-v2": 2_500_000}
+DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200, "mixed-v2": 200}
+NO_EXPERT_BELOW = 0.5  # mixed-v2 keeps the snapshots that returned less than half the expert's return
 ACTION_NOISE = 0.2
 
 
@@ -123,7 +126,11 @@ def build_dataset(
                 ],
             )
         else:
-            snapshots = [s["file"] for s in ExpertActor.from_dir(src).config.get("snapshots", [])]
+            recorded = ExpertActor.from_dir(src).config.get("snapshots", [])
+            if recipe == "mixed-v2":
+                recorded = without_expert_data(recorded, status["return"], src.name)
+                meta["snapshot_returns"] = {s["file"]: s.get("eval_mean_return") for s in recorded}
+            snapshots = [s["file"] for s in recorded]
             sources = [*snapshots, "random"]
             counts = {s: 0 for s in sources}
             for e in range(episodes):  # episode e comes from source e mod n
@@ -147,3 +154,16 @@ def build_dataset(
             )
     write_metadata(out, meta)
     return out
+
+
+def without_expert_data(snapshots: list[dict], expert_return, name: str) -> list[dict]:
+    """The snapshots whose recorded return is below `NO_EXPERT_BELOW` of the expert's."""
+    if expert_return is None or any(s.get("eval_mean_return") is None for s in snapshots):
+        raise ValueError(f"{name} does not record the returns mixed-v2 needs to leave out expert-level snapshots")
+    kept = [s for s in snapshots if s["eval_mean_return"] < NO_EXPERT_BELOW * expert_return]
+    if not kept:
+        raise ValueError(
+            f"every snapshot of {name} returns at least {NO_EXPERT_BELOW:.0%} of the expert's {expert_return}; "
+            "mixed-v2 would hold random episodes only"
+        )
+    return kept

@@ -28,7 +28,7 @@ from maskdp_zoo.zoo.cards import NOT_MEASURED, render_card
 MODEL_TYPES = ("maskdp", "goal-mlp", "goal-gpt", "gpt")
 
 
-PRETRAINING_DATA = ("near-expert", "mixed")
+PRETRAINING_DATA = ("near-expert", "mixed", "mixed-v2")
 SIZES = {"zoo": "small", "large": "large"}  # the paper's names for 3 and 5 attention layers
 
 
