@@ -7,10 +7,11 @@ Reads `<results>/<domain>-reaching/benchmark.json` and `<results>/<domain>-promp
 prints, per domain, single-goal and multi-goal reaching (min-L2 distance, lower is better)
 and prompting at 60 steps (return as a fraction of the expert's, higher is better). Each cell
 is the IQM over every (suite seed, entry) score with its 95% stratified-bootstrap interval
-(`maskdp_zoo.evaluation.report.cell`); the best learned method of each row by IQM is in bold.
-The last column is closed-loop MaskDP's call against each other learned method: better or
-worse only where the two intervals do not overlap (`report.call`). With `--before DIR` (the
-same layout), each cell also shows the IQM in DIR.
+(`maskdp_zoo.evaluation.report.cell`; prompting to 3 decimals, its intervals being narrow);
+the best learned method of each row by IQM is in bold. The last column is closed-loop
+MaskDP's call against each other learned method: better or worse only where the two
+intervals do not overlap (`report.call`). With `--before DIR` (the same layout), each cell
+also shows the IQM in DIR.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
                 if c is None:
                     texts.append("")
                     continue
-                text = report.cell(c, metric)
+                text = report.cell(c, metric, digits=3 if metric == "ratio" else 2)
                 if m in learned and learned[m] == top:
                     text = f"**{text}**"
                 old = result(before, task, kind, horizon, m) if before is not None else None

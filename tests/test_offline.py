@@ -214,6 +214,13 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     measured = export_actor(out, tmp_path / "export", "test", episodes=2)
     loaded = from_pretrained(tmp_path / "export")
     assert isinstance(loaded, OfflineTD3) and loaded.config.init == "scratch"
-    assert f"{measured['return_mean']:.1f}" in (tmp_path / "export" / "README.md").read_text()
+    card = (tmp_path / "export" / "README.md").read_text()
+    assert f"{measured['return_mean']:.1f}" in card and f"Stored in {measured['dtype']}" in card
+    assert "20 gradient steps at batch 16, seed 0" in card
+    from safetensors import safe_open
+
+    with safe_open(str(tmp_path / "export" / "model.safetensors"), "pt") as f:
+        dtypes = {str(f.get_tensor(k).dtype) for k in f.keys()} - {"torch.int64"}  # integer buffers aside
+    assert dtypes == {"torch.float16" if measured["dtype"] == "fp16" else "torch.float32"}
     with pytest.raises(ValueError, match="unknown offline-RL method"):
         finetune("cql", "walker", "walk", 0, recipe, **kw)

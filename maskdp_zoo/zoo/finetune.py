@@ -20,6 +20,8 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc")
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
@@ -138,7 +140,7 @@ def finetune(
     done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
     if done >= {0, *snapshots}:  # finished and evaluated; its training state may be gone
         final = run_dir / "final"
-        return _result(csv, run_dir, OfflineTD3.from_pretrained(final) if final.is_dir() else None, meta)
+        return _result(csv, run_dir, OfflineTD3.from_pretrained(final) if final.is_dir() else None, meta, recipe, seed)
     policy.fit(
         dataset,
         steps=recipe.steps,
@@ -168,10 +170,10 @@ def finetune(
                 "returns": " ".join(f"{x:.2f}" for x in r),
             },
         )
-    return _result(csv, run_dir, policy, meta)
+    return _result(csv, run_dir, policy, meta, recipe, seed)
 
 
-def _result(csv, run_dir, policy, meta) -> dict:
+def _result(csv, run_dir, policy, meta, recipe, seed) -> dict:
     from maskdp_zoo.fileio import read_csv
 
     rows = sorted(read_csv(csv), key=lambda r: int(r["step"]))
@@ -181,12 +183,17 @@ def _result(csv, run_dir, policy, meta) -> dict:
         "run_dir": str(run_dir),
         "policy": policy,  # None when the run was already finished and evaluated
         "data_meta": meta,
+        "recipe": asdict(recipe),
+        "seed": seed,
     }
 
 
 def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dict:
-    """Save a finished run's policy in fp16 with a model card; the card's return is measured
-    on the saved fp16 weights (seeds `EVAL_SEED` + j), beside the fp32 curve."""
+    """Save a finished run's policy with a model card, in fp16 where that loses nothing
+    measurable: the saved weights are evaluated on the episodes of the run's own curve (seeds
+    `EVAL_SEED` + j), and if their mean return is more than one standard error of the fp32
+    final return away from it, the weights are saved in fp32 instead (and measured again).
+    The card states which, with both returns."""
     import torch
 
     from maskdp_envs import stack
@@ -197,10 +204,23 @@ def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dic
     if policy is None:
         raise ValueError(f"{result['run_dir']} has no final weights left to export; train it again in another run dir")
     cfg = policy.config
-    policy.save_dtype = torch.float16
-    policy.save_pretrained(out_dir)
-    saved = OfflineTD3.from_pretrained(out_dir)
-    r = episode_returns(saved, cfg.domain, cfg.task, episodes, EVAL_SEED)
+    final_step, fp32_mean, fp32_std = result["curve"][-1]
+    tolerance = fp32_std / np.sqrt(len(result["returns"][final_step]))
+    for dtype in (torch.float16, torch.float32):
+        policy.save_dtype = dtype
+        policy.save_pretrained(out_dir)
+        saved = OfflineTD3.from_pretrained(out_dir)
+        r = episode_returns(saved, cfg.domain, cfg.task, episodes, EVAL_SEED)
+        if dtype == torch.float32 or abs(float(r.mean()) - fp32_mean) <= tolerance:
+            break
+        fp16_return = (float(r.mean()), float(r.std()))
+    stored = "fp16" if dtype == torch.float16 else "fp32"
+    why = (
+        f"fp32, because fp16 weights returned {fp16_return[0]:.1f} ± {fp16_return[1]:.1f}, more than one "
+        f"standard error ({tolerance:.1f}) from the fp32 run's {fp32_mean:.1f}"
+        if stored == "fp32"
+        else f"fp16, within one standard error ({tolerance:.1f}) of the fp32 run's {fp32_mean:.1f}"
+    )
     meta = result["data_meta"]
     curve = "\n".join(f"| {s:,} | {m:.1f} ± {sd:.1f} |" for s, m, sd in result["curve"])
     method = result["run_dir"].split("/")[-2]
@@ -218,8 +238,9 @@ obs, _ = env.reset(seed=0); policy.reset()
 action = policy.act(obs)
 ```
 
-Return of these fp16 weights over {episodes} episodes (reset seeds {EVAL_SEED}+j):
-**{r.mean():.1f} ± {r.std():.1f}**.
+Offline TD3 for {final_step:,} gradient steps at batch {result["recipe"]["batch_size"]}, seed {result["seed"]}.
+Return of these weights over {episodes} episodes (reset seeds {EVAL_SEED}+j):
+**{r.mean():.1f} ± {r.std():.1f}**. Stored in {why}.
 
 Learning curve (fp32, same episodes):
 
@@ -231,4 +252,4 @@ Trained with `{command}`; software: {json.dumps(stack.current())}.
 """
     policy.model_card = card
     policy.save_pretrained(out_dir)  # the same weights, now with the card (and its manifest entry)
-    return {"return_mean": float(r.mean()), "return_std": float(r.std())}
+    return {"return_mean": float(r.mean()), "return_std": float(r.std()), "dtype": stored}
