@@ -74,7 +74,24 @@ def report(args, tasks) -> dict:
             print(f"| {name} | {method} | {r['step']:,} | {r['mean']:.1f} ± {r['std']:.1f} | {over} | {r['seeds']} |")
         print(f"| {name} | the data's episodes (mean) | - | {s['data_mean_return']} | - | - |")
         print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - | - |")
+    print()
+    print(wide(summary, args.methods))
     return summary
+
+
+def wide(summary: dict, methods) -> str:
+    """The same finals, one row per task: return (seeds) per method, then the data and the expert."""
+    shown = [m for m in methods if any(m in s["methods"] for s in summary.values())]
+    lines = ["| task | " + " | ".join(shown) + " | data (mean) | TD3 expert |", "|---|" + "---|" * (len(shown) + 2)]
+    for name, s in summary.items():
+        if not s["methods"]:
+            continue
+        cells = []
+        for m in shown:
+            r = s["methods"].get(m)
+            cells.append("" if r is None else f"{r['mean']:.1f} ± {r['std']:.1f} ({r['seeds']})")
+        lines.append(f"| {name} | " + " | ".join(cells) + f" | {s['data_mean_return']} | {s['expert_return']} |")
+    return "\n".join(lines)
 
 
 def plot(summary, out: Path) -> Path:
