@@ -66,6 +66,25 @@ def test_trunks_start_from_the_pretrained_encoder_and_heads_and_targets_are_fres
     assert g.config.init == "gpt" and g.config.depth == from_pretrained("gpt-walker").config.depth
 
 
+@pytest.mark.parametrize("attention", ["causal", "bidirectional"])
+def test_a_padded_window_gives_what_the_unpadded_window_gives(attention):
+    """Right-padding never reaches the output: causal attention cannot look ahead, and
+    bidirectional attention (the variant that keeps MaskDP's pretrained attention) masks it."""
+    p = OfflineTD3.from_source("maskdp-walker", "walk", attention=attention)
+    assert p.actor.trunk.causal == (attention == "causal")
+    torch.manual_seed(0)
+    states, actions = torch.randn(1, 4, 24), torch.rand(1, 4, 6) * 2 - 1
+    short = torch.tensor([2])
+    padded_s = torch.cat([states[:, :2], torch.randn(1, 2, 24) * 50], 1)  # garbage after the window
+    padded_a = torch.cat([actions[:, :2], torch.ones(1, 2, 6)], 1)
+    with torch.no_grad():
+        torch.testing.assert_close(p.actor(padded_s, short), p.actor(states[:, :2], short))
+        for q, r in zip(p.critic(padded_s, padded_a, short), p.critic(states[:, :2], actions[:, :2], short)):
+            torch.testing.assert_close(q, r)
+        full = p.actor(states, torch.tensor([4]))  # the later steps do count when they are valid
+    assert not torch.allclose(full, p.actor(states[:, :2], short))
+
+
 def test_bad_sources_and_fields_are_refused():
     with pytest.raises(ValueError, match="MaskDP or GPT"):
         OfflineTD3.from_source("goal-mlp-walker", "walk")

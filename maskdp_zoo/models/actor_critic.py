@@ -14,7 +14,8 @@ causal attention mask."
 - `MLPActor`, `MLPCritic`: TD3's 2x256 MLPs on the last state (and action).
 
 Windows are right-padded: row b holds `lengths[b]` valid steps, then padding. Causal
-attention keeps every valid token blind to the padding after it, so no mask is needed; the
+attention keeps every valid token blind to the padding after it; bidirectional attention
+(`attention="bidirectional"`, as a MaskDP encoder was pretrained) masks the padding out. The
 output is read at the row's last valid token. States are standardised by the policy.
 """
 
@@ -33,23 +34,45 @@ def last_valid(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     return x[torch.arange(len(x), device=x.device), index]
 
 
+def key_mask(valid_tokens: torch.Tensor, L: int) -> torch.Tensor:
+    """[B] counts of leading valid tokens -> attention mask [B, 1, 1, L], True = attend."""
+    return (torch.arange(L, device=valid_tokens.device)[None] < valid_tokens[:, None])[:, None, None, :]
+
+
 class Trunk(nn.Module):
-    def __init__(self, obs_dim: int, action_dim: int, context: int, width: int, depth: int, heads: int, init: str):
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        context: int,
+        width: int,
+        depth: int,
+        heads: int,
+        init: str,
+        causal: bool = True,
+    ):
         super().__init__()
+        self.causal = causal
         self.state_embed = nn.Linear(obs_dim, width)
         self.action_embed = nn.Linear(action_dim, width)
         self.register_buffer("pos_table", sincos_table(2 * context, width) * POS_SCALES[init], persistent=False)
         self.transformer = Transformer(width, depth, heads)
 
-    def states_only(self, states: torch.Tensor) -> torch.Tensor:
-        """states [B, T, D] -> causal features [B, T, W]."""
-        x = self.state_embed(states) + self.pos_table[0 : 2 * states.shape[1] : 2]
-        return self.transformer(x, causal=True)
+    def _encode(self, x: torch.Tensor, valid_tokens: torch.Tensor) -> torch.Tensor:
+        if self.causal:  # every valid token is blind to the padding after it
+            return self.transformer(x, causal=True)
+        return self.transformer(x, attn_mask=key_mask(valid_tokens, x.shape[1]))
 
-    def interleaved(self, states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-        """states [B, T, D], actions [B, T, A] -> causal features [B, 2T, W], s0 a0 s1 a1 ..."""
+    def states_only(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """states [B, T, D] (right-padded to lengths [B]) -> features [B, T, W]."""
+        x = self.state_embed(states) + self.pos_table[0 : 2 * states.shape[1] : 2]
+        return self._encode(x, lengths)
+
+    def interleaved(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """states [B, T, D], actions [B, T, A] (right-padded to lengths [B]) -> features
+        [B, 2T, W], s0 a0 s1 a1 ..."""
         x = interleave(self.state_embed(states), self.action_embed(actions))
-        return self.transformer(x + self.pos_table[: x.shape[1]], causal=True)
+        return self._encode(x + self.pos_table[: x.shape[1]], 2 * lengths)
 
 
 class TransformerActor(nn.Module):
@@ -61,7 +84,7 @@ class TransformerActor(nn.Module):
 
     def forward(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """states [B, T, D] (right-padded), lengths [B] -> actions [B, A] in [-1, 1]."""
-        return self.head(last_valid(self.trunk.states_only(states), lengths - 1))
+        return self.head(last_valid(self.trunk.states_only(states, lengths), lengths - 1))
 
 
 class TransformerCritic(nn.Module):
@@ -75,7 +98,7 @@ class TransformerCritic(nn.Module):
     def forward(self, states, actions, lengths) -> tuple[torch.Tensor, torch.Tensor]:
         """states [B, T, D], actions [B, T, A] (pair k = (s_k, a_k)), lengths [B] -> Q1, Q2 [B, 1]
         of each row's last pair."""
-        h = last_valid(self.trunk.interleaved(states, actions), 2 * lengths - 1)
+        h = last_valid(self.trunk.interleaved(states, actions, lengths), 2 * lengths - 1)
         return self.q1(h), self.q2(h)
 
 
@@ -110,7 +133,7 @@ def build(cfg) -> tuple[nn.Module, nn.Module | None]:
         return MLPActor(D, A, W), MLPCritic(D, A, W) if with_critic else None
 
     def trunk() -> Trunk:
-        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init)
+        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init, causal=cfg.attention == "causal")
         init_weights(t)
         return t
 

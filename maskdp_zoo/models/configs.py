@@ -120,6 +120,9 @@ class ModelConfig:
                 f"config has field(s) {legacy} at its top level: it was saved by an older maskdp-zoo. "
                 "maskdp_zoo.hub.upgrade_checkpoint(<dir>) rewrites it (acting fields go under 'acting')"
             )
+        for k, implied in ADDED_FIELDS.items():  # saved before the field existed: what the code did then
+            if k in cls.__dataclass_fields__ and k not in data:
+                data[k] = implied
         _check_keys(want, data, cls.__dataclass_fields__, require_all)
         acting = data.get("acting", {})
         if not isinstance(acting, dict):
@@ -155,6 +158,10 @@ def _check_fields(what: str, config) -> None:
                 f"config field {f.name!r} of {what} must be {hint.__name__}; got {value!r} ({type(value).__name__})"
             )
 
+
+# Fields this version added, with the value every checkpoint saved before them implies (the
+# only behaviour the code had then): such a checkpoint loads with that value.
+ADDED_FIELDS = {"attention": "causal"}
 
 # Fields older checkpoints have that this version dropped, with the only value it still
 # supports: a checkpoint that used another value cannot be loaded faithfully.
@@ -208,6 +215,7 @@ class GPTConfig(ModelConfig):
 OBJECTIVES = ("td3", "td3+bc", "bc")
 NETWORKS = ("transformer", "mlp")
 INITS = ("maskdp", "gpt", "scratch")
+ATTENTIONS = ("causal", "bidirectional")
 
 
 @dataclass
@@ -226,6 +234,10 @@ class OfflineTD3Config(ModelConfig):
     context: int = 4
     width: int = 64
     depth: int = 2
+    attention: str = "causal"
+    """"causal": the paper's switch from bidirectional attention; "bidirectional": the trunk
+    keeps the attention a MaskDP encoder was pretrained with. Windows end at the current step,
+    so neither sees the future; padding is masked out."""
     objective: str = "td3"
     """"td3": offline TD3; "td3+bc": TD3 with TD3+BC's behaviour-cloning term (Fujimoto & Gu,
     2021); "bc": behaviour cloning of the data's actions, no critic."""
@@ -238,7 +250,12 @@ class OfflineTD3Config(ModelConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        for name, allowed in (("network", NETWORKS), ("init", INITS), ("objective", OBJECTIVES)):
+        for name, allowed in (
+            ("network", NETWORKS),
+            ("init", INITS),
+            ("objective", OBJECTIVES),
+            ("attention", ATTENTIONS),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}; got {getattr(self, name)!r}")
         if self.network == "mlp" and (self.init != "scratch" or self.context != 1):

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc")
+METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc", "maskdp-bidir")
+# maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch)
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -54,6 +55,10 @@ def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int
     torch.manual_seed(seed)
     if method in ("maskdp", "gpt"):
         return OfflineTD3.from_source(f"{method}-{domain}", task, domain=domain, context=context)
+    if method == "maskdp-bidir":
+        return OfflineTD3.from_source(
+            f"maskdp-{domain}", task, domain=domain, context=context, attention="bidirectional"
+        )
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         return OfflineTD3.from_source(
