@@ -244,12 +244,15 @@ class DMControlEnv(gym.Env):
         self._check_open()
         action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
         dm = self._dm
+        if not all(hasattr(dm, k) for k in ("_task", "_physics", "_n_sub_steps", "_step_count", "_step_limit")):
+            obs, _, terminated, truncated, _ = self.step(action)  # another dm-control layout: the full step
+            return obs, terminated or truncated
         if dm._reset_next_step:
             raise RuntimeError(
                 f"step() called after the {self.spec_info.name} episode ended (dm-control's "
                 "1000-step limit) or before reset(); call reset()"
             )
-        # dm_control.rl.control.Environment.step, less get_reward
+        # dm_control.rl.control.Environment.step (the pinned dm-control), less get_reward
         dm._task.before_step(np.clip(action, -1.0, 1.0), dm._physics)
         dm._physics.step(dm._n_sub_steps)
         dm._task.after_step(dm._physics)

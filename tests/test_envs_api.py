@@ -158,3 +158,14 @@ def test_advance_steps_exactly_as_step_without_the_reward(domain, task):
         assert ended
         with pytest.raises(RuntimeError, match="call reset"):
             envs[1].advance(action)
+
+
+def test_advance_falls_back_to_step_on_another_dm_control_layout():
+    envs = [DMControlEnv("walker", "walk"), DMControlEnv("walker", "walk")]
+    for env in envs:
+        env.reset(seed=1)
+    del envs[1]._dm._step_limit  # as if dm-control had reorganised its internals
+    action = np.full(6, 0.3, np.float32)
+    obs, *_ = envs[0].step(action)
+    fast, ended = envs[1].advance(action)
+    assert np.array_equal(obs, fast) and not ended
