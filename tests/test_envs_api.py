@@ -164,7 +164,17 @@ def test_advance_falls_back_to_step_on_another_dm_control_layout():
     envs = [DMControlEnv("walker", "walk"), DMControlEnv("walker", "walk")]
     for env in envs:
         env.reset(seed=1)
-    del envs[1]._dm._step_limit  # as if dm-control had reorganised its internals
+
+    class Reorganised:  # dm-control as if its internals had moved: no `_step_limit`
+        def __init__(self, dm):
+            self.__dict__["inner"] = dm
+
+        def __getattr__(self, name):
+            if name == "_step_limit":
+                raise AttributeError(name)
+            return getattr(self.inner, name)
+
+    envs[1]._dm = Reorganised(envs[1]._dm)  # shimmy keeps stepping the real one
     action = np.full(6, 0.3, np.float32)
     obs, *_ = envs[0].step(action)
     fast, ended = envs[1].advance(action)
