@@ -102,19 +102,25 @@ def plot(summary, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(summary), figsize=(4.2 * len(summary), 3.4), squeeze=False)
+    palette = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    colour = {m: palette[i % len(palette)] for i, m in enumerate(METHODS)}  # one colour per method, every panel
     for ax, (name, s) in zip(axes[0], summary.items()):
         for method, r in s["methods"].items():
             steps = sorted(set.intersection(*(set(v) for v in r["curves"].values())))
             vals = np.array([[v[t] for t in steps] for v in r["curves"].values()])
-            ax.plot(steps, vals.mean(0), marker="o", ms=3, label=method)
+            ax.plot(steps, vals.mean(0), marker="o", ms=3, label=method, color=colour[method])
             if len(vals) > 1:
-                ax.fill_between(steps, vals.min(0), vals.max(0), alpha=0.15)
+                ax.fill_between(steps, vals.min(0), vals.max(0), alpha=0.15, color=colour[method])
         if s["expert_return"] is not None:
             ax.axhline(s["expert_return"], color="k", ls="--", lw=1, label="TD3 expert")
         ax.set_title(name)
         ax.set_xlabel("gradient steps")
         ax.set_ylabel("return")
-    handles, labels = axes[0][0].get_legend_handles_labels()
+    legend = {}  # every method drawn in any panel, once
+    for ax in axes[0]:
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(label, h)
+    labels, handles = list(legend), list(legend.values())
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 7), frameon=False)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     out.mkdir(parents=True, exist_ok=True)
