@@ -239,7 +239,8 @@ trained offline on the `{cfg.domain}-{cfg.task}` exploratory dataset
 
 ```python
 policy = maskdp_zoo.from_pretrained("<this directory>")
-obs, _ = env.reset(seed=0); policy.reset()
+obs, _ = env.reset(seed=0)
+policy.reset()
 action = policy.act(obs)
 ```
 
