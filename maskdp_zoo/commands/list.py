@@ -25,7 +25,13 @@ def run(args) -> int:
         return 1
     if args.json:
         return 0
-    print(f"{'name':<32} {'type':<10} {'domain':<10} task")
+    w = {
+        k: max([len(k if k != "model_type" else "type")] + [len(str(r[k])) for r in rows])
+        for k in ("name", "model_type", "domain")
+    }
+    print(f"{'name':<{w['name']}}  {'type':<{w['model_type']}}  {'domain':<{w['domain']}}  task")
     for r in rows:
-        print(f"{r['name']:<32} {r['model_type']:<10} {r['domain']:<10} {r['task']}")
+        print(
+            f"{r['name']:<{w['name']}}  {r['model_type']:<{w['model_type']}}  {r['domain']:<{w['domain']}}  {r['task']}"
+        )
     return 0
