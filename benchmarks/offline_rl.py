@@ -7,8 +7,9 @@ batch, over seeds, with the committed expert's return and the data's own beside 
     python benchmarks/offline_rl.py --shard 0/2 & python benchmarks/offline_rl.py --shard 1/2   # both cores
     python benchmarks/offline_rl.py --report-only                       # the table and curves so far
 
-Every run is `maskdp_zoo.zoo.finetune.finetune` (resumable; see `maskdp-zoo finetune`), in
-runs/offline/<domain>-<task>/<method>/seed-<s>/. The report lists, per task and method, the
+Every run is `maskdp_zoo.zoo.finetune.finetune` (resumable; see `maskdp-zoo finetune`): it trains
+in runs/offline/<domain>-<task>/<method>/seed-<s>/ and writes its returns (and, finished, its
+log) to the same path under results/offline/, which is all the report reads. The report lists, per task and method, the
 return at the last step every finished seed reached (mean ± std over seeds, and the seeds
 counted), and draws one learning-curve panel per task to --out.
 """
@@ -32,10 +33,10 @@ def grid(tasks, methods, seeds):
     return [(seed, task, method) for seed in seeds for task in tasks for method in methods]
 
 
-def curves(run_root, domain, task, method, seeds):
+def curves(results_root, domain, task, method, seeds):
     out = {}
     for seed in seeds:
-        rows = read_csv(run_dir_of(run_root, domain, task, method, seed) / "returns.csv")
+        rows = read_csv(run_dir_of(results_root, domain, task, method, seed) / "returns.csv")
         if rows:
             out[seed] = {int(r["step"]): (float(r["mean_return"]), float(r["std_return"])) for r in rows}
     return out
@@ -47,7 +48,7 @@ def report(args, tasks) -> dict:
         meta = read_metadata(dataset_dir(domain, task, "exploratory", args.data_root))  # {} before it is built
         rows = {}
         for method in args.methods:
-            c = curves(args.run_root, domain, task, method, args.seeds)
+            c = curves(args.results_root, domain, task, method, args.seeds)
             if not c:
                 continue
             step = min(max(v) for v in c.values())  # the last step every seed reached
@@ -142,7 +143,8 @@ def main():
     p.add_argument("--eval-every", type=int, default=d.eval_every)
     p.add_argument("--episodes", type=int, default=d.episodes)
     p.add_argument("--context", type=int, default=d.context)
-    p.add_argument("--run-root", default="runs/offline")
+    p.add_argument("--run-root", default="runs/offline", help="training state (removable once a run is finished)")
+    p.add_argument("--results-root", default="results/offline", help="each run's returns.csv and log.csv")
     p.add_argument("--data-root", default=None)
     p.add_argument("--shard", default="0/1", help="i/n: train every n-th run of the grid, starting at i")
     p.add_argument("--report-only", action="store_true")
@@ -163,7 +165,15 @@ def main():
             if (domain, task) not in data:
                 data[(domain, task)] = load_data(domain, task, args.data_root)[0]
             out = finetune(
-                method, domain, task, seed, recipe, args.run_root, dataset=data[(domain, task)], progress=False
+                method,
+                domain,
+                task,
+                seed,
+                recipe,
+                args.run_root,
+                dataset=data[(domain, task)],
+                progress=False,
+                results_root=args.results_root,
             )
             step, mean, std = out["curve"][-1]
             print(

@@ -215,16 +215,17 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     from maskdp_zoo.zoo.finetune import FinetuneRecipe, export_actor, finetune
 
     recipe = FinetuneRecipe(steps=20, batch_size=16, eval_every=10, episodes=2, context=2)
-    kw = dict(run_root=tmp_path / "runs", data_root=exploratory_root, progress=False)
+    kw = dict(run_root=tmp_path / "runs", results_root=tmp_path / "results", data_root=exploratory_root, progress=False)
     out = finetune("scratch", "walker", "walk", 0, recipe, **kw)
     assert [s for s, _, _ in out["curve"]] == [0, 10, 20]
     assert all(len(r) == 2 for r in out["returns"].values())
-    csv = tmp_path / "runs" / "walker-walk" / "scratch" / "seed-0" / "returns.csv"
+    csv = tmp_path / "results" / "walker-walk" / "scratch" / "seed-0" / "returns.csv"
     before = csv.read_text()
     again = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # finished: nothing retrained or re-evaluated
     assert csv.read_text() == before and again["curve"] == out["curve"]
-    run = csv.parent
+    run = tmp_path / "runs" / "walker-walk" / "scratch" / "seed-0"
     log = (run / "log.csv").read_text()
+    assert (csv.parent / "log.csv").read_text() == log  # the finished run's log is kept with its results
     for path in [*run.glob("checkpoint*"), run / "snapshots"]:  # a finished run's training state leaves the tree
         shutil.rmtree(path) if path.is_dir() else path.unlink()
     kept = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # still nothing retrained

@@ -31,7 +31,8 @@ def add_arguments(p):
     p.add_argument(
         "--context", type=positive_int, default=d.context, help=f"transformer window in steps (default {d.context})"
     )
-    p.add_argument("--run-root", default="runs/offline")
+    p.add_argument("--run-root", default="runs/offline", help="training state (removable once the run is finished)")
+    p.add_argument("--results-root", default="results/offline", help="the run's returns.csv and log.csv")
     p.add_argument("--data-root", default=None, help="dataset root (default: $MASKDP_ZOO_DATA or ~/.cache/...)")
     p.add_argument("--export", default=None, help="also save the final policy (fp16) to this directory")
     p.add_argument("--no-progress", action="store_true")
@@ -53,6 +54,7 @@ def run(args) -> int:
         args.seed,
         recipe,
         run_root=args.run_root,
+        results_root=args.results_root,
         data_root=args.data_root,
         progress=not args.no_progress,
     )

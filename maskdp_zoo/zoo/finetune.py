@@ -9,9 +9,12 @@ Methods (every one trained by `fit` at the same batch and steps):
 - ``mlp-td3``, ``mlp-td3+bc``, ``mlp-bc``: the 2x256 MLP agents a user would pick instead
   (offline TD3 is ExoRL's best on such data; TD3+BC; behaviour cloning).
 
-A run lives in ``<run_root>/<domain>-<task>/<method>/seed-<seed>/``: `fit`'s log, checkpoints
-and snapshots, and ``returns.csv`` with the return of each snapshot over `episodes` episodes
-(seeds `EVAL_SEED` + j). Rerunning resumes training exactly and evaluates what is missing.
+A run trains in ``<run_root>/<domain>-<task>/<method>/seed-<seed>/`` (`fit`'s log, checkpoints,
+snapshots: training state, removable once the run is finished). Its results go to the same
+path under ``results_root``: ``returns.csv``, the return of each snapshot over `episodes`
+episodes (seeds `EVAL_SEED` + j), and a copy of `fit`'s ``log.csv`` once every snapshot is
+evaluated. Rerunning resumes training exactly and evaluates what is missing; a run whose
+results are complete is not touched.
 """
 
 from __future__ import annotations
@@ -43,6 +46,11 @@ class FinetuneRecipe:
         return self
 
 
+def check_method(method: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"unknown offline-RL method {method!r}; expected one of {list(METHODS)}")
+
+
 def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int = 0):
     """The untrained policy of `method` (heads and scratch trunks initialised from `seed`)."""
     import torch
@@ -50,8 +58,7 @@ def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int
     from maskdp_zoo.models.configs import OfflineTD3Config
     from maskdp_zoo.policies.offline import OfflineTD3
 
-    if method not in METHODS:
-        raise ValueError(f"unknown offline-RL method {method!r}; expected one of {list(METHODS)}")
+    check_method(method)
     torch.manual_seed(seed)
     if method in ("maskdp", "gpt"):
         return OfflineTD3.from_source(f"{method}-{domain}", task, domain=domain, context=context)
@@ -121,31 +128,34 @@ def finetune(
     data_root=None,
     dataset=None,
     progress: bool = True,
+    results_root="results/offline",
 ) -> dict:
     """Train (or finish) one run and evaluate its snapshots; returns {"curve": [(step, mean,
-    std)], "run_dir", "policy"}. A run whose returns.csv already holds every evaluation is
-    left alone, even with its training state removed; "policy" is then its final/ weights, or
-    None if those are gone too."""
+    std)], "run_dir", "policy"}. A run whose results already hold every evaluation is left
+    alone, with or without its training state; "policy" is then its final/ weights, or None
+    if those are gone."""
+    from maskdp_zoo.data import read_metadata
+    from maskdp_zoo.data.recipes import dataset_dir
     from maskdp_zoo.evaluation.returns import episode_returns
-    from maskdp_zoo.fileio import append_csv, read_csv
+    from maskdp_zoo.fileio import append_csv, atomic_write_text, read_csv
     from maskdp_zoo.policies.offline import OfflineTD3
 
     recipe = (recipe or FinetuneRecipe()).check()
+    check_method(method)  # before any data is read
     run_dir = run_dir_of(run_root, domain, task, method, seed)
+    csv = run_dir_of(results_root, domain, task, method, seed) / "returns.csv"
+    snapshots = list(range(recipe.eval_every, recipe.steps + 1, recipe.eval_every))
+    done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
+    if done >= {0, *snapshots}:  # finished and evaluated: neither data nor a new model is needed
+        final = run_dir / "final"
+        policy = OfflineTD3.from_pretrained(final) if final.is_dir() else None
+        meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
+        return _result(csv, run_dir, policy, meta, recipe, seed)
     if dataset is None:
         dataset, meta = load_data(domain, task, data_root)
     else:
-        from maskdp_zoo.data import read_metadata
-        from maskdp_zoo.data.recipes import dataset_dir
-
         meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
     policy = make_policy(method, domain, task, recipe.context, seed)
-    snapshots = list(range(recipe.eval_every, recipe.steps + 1, recipe.eval_every))
-    csv = run_dir / "returns.csv"
-    done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
-    if done >= {0, *snapshots}:  # finished and evaluated; its training state may be gone
-        final = run_dir / "final"
-        return _result(csv, run_dir, OfflineTD3.from_pretrained(final) if final.is_dir() else None, meta, recipe, seed)
     policy.fit(
         dataset,
         steps=recipe.steps,
@@ -157,6 +167,7 @@ def finetune(
         snapshot_at=snapshots,
         progress=progress,
     )
+    csv.parent.mkdir(parents=True, exist_ok=True)
     for step in [0, *snapshots]:
         if step in done:
             continue
@@ -175,6 +186,7 @@ def finetune(
                 "returns": " ".join(f"{x:.2f}" for x in r),
             },
         )
+    atomic_write_text(csv.parent / "log.csv", (run_dir / "log.csv").read_text())  # the loss curve, kept with them
     return _result(csv, run_dir, policy, meta, recipe, seed)
 
 
