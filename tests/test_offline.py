@@ -231,6 +231,9 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     kept = finetune("scratch", "walker", "walk", 0, recipe, **kw)  # still nothing retrained
     assert (run / "log.csv").read_text() == log and not list(run.glob("checkpoint*"))
     assert kept["curve"] == out["curve"] and isinstance(kept["policy"], OfflineTD3)
+    shutil.rmtree(run / "final")  # the weights gone too: nothing to export, and the error says what to do
+    with pytest.raises(ValueError, match="another --run-root and --results-root"):
+        export_actor(finetune("scratch", "walker", "walk", 0, recipe, **kw), tmp_path / "gone", "test")
     measured = export_actor(out, tmp_path / "export", "test", episodes=2)
     loaded = from_pretrained(tmp_path / "export")
     assert isinstance(loaded, OfflineTD3) and loaded.config.init == "scratch"

@@ -219,7 +219,10 @@ def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dic
 
     policy = result["policy"]
     if policy is None:
-        raise ValueError(f"{result['run_dir']} has no final weights left to export; train it again in another run dir")
+        raise ValueError(
+            f"{result['run_dir']} has no final weights left to export (its results mark it finished); "
+            "train it again with another --run-root and --results-root (finetune's run_root, results_root)"
+        )
     cfg = policy.config
     final_step, fp32_mean, fp32_std = result["curve"][-1]
     tolerance = fp32_std / np.sqrt(len(result["returns"][final_step]))
