@@ -344,3 +344,23 @@ def test_quadruped_returns_split_by_start_orientation():
 
     obs, _ = gym.make("maskdp/quadruped-walk-v0").reset(seed=5)
     assert obs[QUADRUPED_UPRIGHT] == pytest.approx(-0.92, abs=0.01)  # the card's seed 5: upside down
+
+
+def test_training_episodes_can_be_cut_shorter_than_evaluation_episodes(tmp_path):
+    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data.record import EpisodeRecorder
+
+    cfg = {**TINY, "train_episode_steps": 50}
+    result = train(_run(tmp_path, steps=600), cfg, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "episodes"))
+    episodes = read_episodes(tmp_path / "episodes")
+    assert len(episodes) == 12 and all(len(e["observation"]) == 51 for e in episodes)  # 50-step training episodes
+    assert result.episodes == 12
+    # the periodic evaluation still runs episode_steps (100) steps: the last one is the final agent's
+    from maskdp_zoo.experts.train import EVAL_SEED
+
+    last = _rows(tmp_path / "run" / "eval.csv")[-1]
+    again = task_returns(result.agent.act, "walker", "walk", 1, EVAL_SEED, 100)
+    assert int(last["step"]) == 600 and float(last["mean_return"]) == pytest.approx(float(again.mean()), abs=1e-3)
+    assert TD3Config(**cfg).check().training_episode_steps() == 50 and TD3Config().training_episode_steps() == 1000
+    with pytest.raises(ValueError, match="train_episode_steps must be >= 1"):
+        TD3Config(train_episode_steps=0).check()

@@ -66,6 +66,7 @@ _HYPER_TYPES = {
     "buffer_size": int,
     "refill_steps": int,
     "episode_steps": int,
+    "train_episode_steps": int,
     "eval_episodes": int,
     "final_eval_episodes": int,
     "update_every": int,

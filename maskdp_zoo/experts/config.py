@@ -50,6 +50,12 @@ class TD3Config:
     episode_steps: int = 1000
     """Training and periodic-evaluation episodes are cut (truncated) after this many steps;
     1000 is the tasks' own length. Smaller only for quick tests."""
+    train_episode_steps: int | None = None
+    """Training episodes only are cut after this many steps (None: `episode_steps`); periodic
+    and final evaluations keep their length. Shorter training episodes restart more often from
+    the task's own random initial states, so more of the data is what follows a start (for
+    quadruped, half of all starts are upside down and must be righted first). A cut is a
+    truncation: its last transitions bootstrap."""
     eval_episodes: int = 5
     """Deterministic episodes per periodic evaluation."""
     final_eval_episodes: int = 10
@@ -76,6 +82,8 @@ class TD3Config:
         ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
+        if self.train_episode_steps is not None and int(self.train_episode_steps) < 1:
+            raise ValueError(f"train_episode_steps must be >= 1 (or None); got {self.train_episode_steps}")
         if self.exploration_noise_start is not None and not self.exploration_noise_start >= 0.0:
             raise ValueError(f"exploration_noise_start must be >= 0; got {self.exploration_noise_start}")
         if not self.exploration_noise >= 0.0:
@@ -93,6 +101,10 @@ class TD3Config:
             raise ValueError(f"tau must be in (0, 1]; got {self.tau}")
         self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
         return self
+
+    def training_episode_steps(self) -> int:
+        """Where training episodes are cut: `train_episode_steps`, else `episode_steps`."""
+        return int(self.episode_steps if self.train_episode_steps is None else self.train_episode_steps)
 
     def exploration_std(self, step: int) -> float:
         """The exploration noise std at env step `step`."""

@@ -234,7 +234,7 @@ def train(
     env, eval_env = DMControlEnv(run.domain, run.task), DMControlEnv(run.domain, run.task)
     capacity = min(cfg.buffer_size, run.steps + cfg.refill_steps + 10)
     replay = NStepReplay(agent.obs_dim, agent.action_dim, capacity, cfg.n_step, cfg.discount)
-    collector = _Collector(env, replay, state.seed, state.episodes, cfg.episode_steps, recorder)
+    collector = _Collector(env, replay, state.seed, state.episodes, cfg.training_episode_steps(), recorder)
     rnd = None
     if cfg.intrinsic == "rnd":  # an explorer: it learns from RND's reward, not the task's
         rnd = RND(agent.obs_dim, seed=state.seed)
