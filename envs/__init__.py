@@ -1,6 +1,6 @@
 """Gymnasium environments for MaskDP over dm-control.
 
-Importing this package registers, for each of the seven tasks (see `maskdp_envs.tasks.TASKS`):
+Importing this package registers, for each of the eight tasks (see `maskdp_envs.tasks.TASKS`):
 
 - ``maskdp/<domain>-<task>-v0``: the task itself (flat float32 observation in dm-control spec order);
 - ``maskdp/<domain>-<task>-goal-v0``: single-goal reaching from a suite;

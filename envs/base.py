@@ -85,9 +85,56 @@ def implausibility(physics) -> str | None:
     return None
 
 
+class SuiteBackend:
+    """How `DMControlEnv` drives a dm-control suite task (`dm_control.rl.control.Environment`);
+    `maskdp_envs.jaco.JacoBackend` does the same for the composer-built Jaco task."""
+
+    def __init__(self, dm):
+        pass
+
+    def seed(self, dm, seed: int) -> None:
+        dm.task.random.seed(seed)
+
+    def scale_action(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, -1.0, 1.0)
+
+    def get_state(self, dm) -> np.ndarray:
+        return dm.physics.get_state().copy()
+
+    def write_state(self, dm, state: np.ndarray) -> None:
+        physics = dm.physics
+        with physics.reset_context():
+            physics.set_state(state)
+            # Controls and the solver's warm start are not part of the state; clearing them
+            # makes the restored observation (force/acceleration sensors included) independent
+            # of whatever ran before.
+            physics.data.ctrl[:] = 0.0
+            physics.data.qacc_warmstart[:] = 0.0
+
+    def observation(self, dm) -> dict:
+        return dm.task.get_observation(dm.physics)
+
+    def recycle(self, dm) -> None:
+        dm.physics.reset()  # mj_resetData: qpos, qvel, act, ctrl, warm start as the model defines them
+        dm.task._random = np.random.RandomState()  # an unseeded generator, as a fresh env's
+        dm._reset_next_step = True
+
+    def reward_at(self, dm, physics) -> float:
+        """`dm`'s task reward in `physics` (a simulator of the same model)."""
+        return float(dm.task.get_reward(physics))
+
+
+def backend_for(domain: str, dm):
+    if domain == "jaco":
+        from maskdp_envs.jaco import JacoBackend
+
+        return JacoBackend(dm)
+    return SuiteBackend(dm)
+
+
 # Compiling a MuJoCo model is most of the cost of making an env (about 0.1 s for walker). A
 # closed env without rendering hands its dm-control simulator here, and the next env of the
-# same task takes it, reset to the state a fresh one has (`_fresh`), so an evaluation that
+# same task takes it, reset to the state a fresh one has (`recycle`), so an evaluation that
 # makes 16 envs per suite compiles each task's model 16 times per process, not per suite.
 _POOL: dict[tuple[str, str], list] = {}
 POOL_SIZE = 32  # simulators kept per task
@@ -98,9 +145,7 @@ def _take_simulator(domain: str, task: str):
     if not pool:
         return load_dm_env(domain, task)
     dm = pool.pop()
-    dm.physics.reset()  # mj_resetData: qpos, qvel, act, ctrl, warm start as the model defines them
-    dm.task._random = np.random.RandomState()  # an unseeded generator, as a fresh env's
-    dm._reset_next_step = True
+    backend_for(domain, dm).recycle(dm)
     return dm
 
 
@@ -147,6 +192,7 @@ class DMControlEnv(gym.Env):
             render_mode=render_mode,
             render_kwargs={"width": render_width, "height": render_height, "camera_id": camera_id},
         )
+        self._backend = backend_for(domain, self._dm)
         self._keys = list(self._dm.observation_spec().keys())  # dm-control spec order
         self.render_mode = render_mode
         # shimmy writes control_timestep*1000 here; the right figure is steps per second.
@@ -168,10 +214,12 @@ class DMControlEnv(gym.Env):
         return np.concatenate([np.asarray(obs[k], dtype=np.float64).ravel() for k in self._keys]).astype(np.float32)
 
     def _info(self, discount: float = 1.0) -> dict:
-        return {"physics": self._dm.physics.get_state().copy(), "discount": float(discount)}
+        return {"physics": self.get_physics_state(), "discount": float(discount)}
 
     def get_physics_state(self) -> np.ndarray:
-        return self._dm.physics.get_state().copy()
+        """float64 copy of the state a reset can restore: qpos, qvel, act (and, for Jaco, the
+        target position)."""
+        return self._backend.get_state(self._dm)
 
     def set_physics_state(self, state, domain: str | None = None) -> np.ndarray:
         """Restore a stored physics state; returns the observation the simulator gives there.
@@ -180,28 +228,20 @@ class DMControlEnv(gym.Env):
         this domain's model is refused, and the simulator is left as it was."""
         name = self.spec_info.name
         check_state_domain(domain, self.spec_info)
-        state = check_array("physics state", state, (self.spec_info.physics_dim,), f" for {name} (qpos, qvel, act)")
+        state = check_array(
+            "physics state", state, (self.spec_info.physics_dim,), f" for {name} ({self.spec_info.state_layout})"
+        )
         physics = self._dm.physics
-        before = physics.get_state().copy()
-        self._write_state(state)
+        before = self.get_physics_state()
+        self._backend.write_state(self._dm, state)
         problem = implausibility(physics)
         if problem is not None:
-            self._write_state(before)
+            self._backend.write_state(self._dm, before)
             raise ValueError(
                 f"physics state is not a plausible {self.spec_info.domain} state: {problem}. "
                 "Is it from another domain of the same length?"
             )
-        return self._flatten(self._dm.task.get_observation(physics))
-
-    def _write_state(self, state: np.ndarray) -> None:
-        physics = self._dm.physics
-        with physics.reset_context():
-            physics.set_state(state)
-            # Controls and the solver's warm start are not part of the state; clearing them
-            # makes the restored observation (force/acceleration sensors included) independent
-            # of whatever ran before.
-            physics.data.ctrl[:] = 0.0
-            physics.data.qacc_warmstart[:] = 0.0
+        return self._flatten(self._backend.observation(self._dm))
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         self._check_open()
@@ -212,7 +252,7 @@ class DMControlEnv(gym.Env):
             raise ValueError("reset option 'domain' names the domain of a 'physics' state; give 'physics' with it")
         super().reset(seed=seed)
         if seed is not None:
-            self._dm.task.random.seed(seed)
+            self._backend.seed(self._dm, seed)
         obs, _ = self._shimmy.reset()
         obs = self._flatten(obs)
         if options.get("physics") is not None:
@@ -222,12 +262,12 @@ class DMControlEnv(gym.Env):
     def step(self, action):
         self._check_open()
         action = check_array("action", action, (self.spec_info.action_dim,), f" for {self.spec_info.name}")
-        if self._dm._reset_next_step:  # dm-control's own 1000-step limit (or no reset yet)
+        if self._dm._reset_next_step:  # dm-control's own step limit (or no reset yet)
             raise RuntimeError(
                 f"step() called after the {self.spec_info.name} episode ended (dm-control's "
-                "1000-step limit) or before reset(); call reset()"
+                f"{self.spec_info.episode_steps}-step limit) or before reset(); call reset()"
             )
-        obs, reward, terminated, truncated, info = self._shimmy.step(np.clip(action, -1.0, 1.0))
+        obs, reward, terminated, truncated, info = self._shimmy.step(self._backend.scale_action(action))
         return (
             self._flatten(obs),
             float(reward),
@@ -250,7 +290,7 @@ class DMControlEnv(gym.Env):
         if dm._reset_next_step:
             raise RuntimeError(
                 f"step() called after the {self.spec_info.name} episode ended (dm-control's "
-                "1000-step limit) or before reset(); call reset()"
+                f"{self.spec_info.episode_steps}-step limit) or before reset(); call reset()"
             )
         # dm_control.rl.control.Environment.step (the pinned dm-control), less get_reward
         dm._task.before_step(np.clip(action, -1.0, 1.0), dm._physics)

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from maskdp_envs.base import check_array
-from maskdp_envs.suite_env import SuiteEnv, l2
+from maskdp_envs.suite_env import SuiteEnv, l2, pinch
 
 
 class GoalReachingEnv(SuiteEnv):
@@ -28,7 +28,8 @@ class GoalReachingEnv(SuiteEnv):
     optionally "domain" (where the start state came from; another domain is refused).
 
     info: distance (to the goal now), min_distance (the paper's metric so far), time_left,
-    step, index (suite entry, None when explicit), budget, physics.
+    step, index (suite entry, None when explicit), budget, physics; for Jaco also
+    pinch_distance and min_pinch_distance, the same for the hand's pinch-site position alone.
     """
 
     kind = "goal"
@@ -70,8 +71,14 @@ class GoalReachingEnv(SuiteEnv):
             "time_left": np.array([self._budget - self._t], np.float32),
         }
 
-    def _info(self, dist):
+    def _info(self, dist, obs):
+        extra = {}
+        if self.reports_pinch:
+            d = pinch(obs, self._goal)
+            self._min_pinch = min(self._min_pinch, d) if self._t else np.inf
+            extra = {"pinch_distance": d, "min_pinch_distance": float(self._min_pinch)}
         return {
+            **extra,
             "distance": float(dist),
             "min_distance": float(self._min),
             "time_left": self._budget - self._t,
@@ -88,7 +95,8 @@ class GoalReachingEnv(SuiteEnv):
         self._goal = np.asarray(entry["goal_obs"], np.float32)
         self._goal_physics = entry.get("goal_physics")
         self._budget, self._t, self._min = int(entry["budget"]), 0, np.inf
-        return self._obs(obs), self._info(l2(obs, self._goal))
+        self._min_pinch = np.inf
+        return self._obs(obs), self._info(l2(obs, self._goal), obs)
 
     def step(self, action):
         if self._t >= self._budget:
@@ -97,7 +105,7 @@ class GoalReachingEnv(SuiteEnv):
         self._t += 1
         dist = l2(obs, self._goal)
         self._min = min(self._min, float(dist))
-        return self._obs(obs), float(-dist), False, self._t >= self._budget, self._info(dist)
+        return self._obs(obs), float(-dist), False, self._t >= self._budget, self._info(dist, obs)
 
     def _current_goal_physics(self):
         return self._goal_physics

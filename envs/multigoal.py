@@ -12,7 +12,7 @@ import numpy as np
 from gymnasium import spaces
 
 from maskdp_envs.base import check_array
-from maskdp_envs.suite_env import SuiteEnv, l2
+from maskdp_envs.suite_env import SuiteEnv, l2, pinch
 
 
 class MultiGoalEnv(SuiteEnv):
@@ -30,7 +30,8 @@ class MultiGoalEnv(SuiteEnv):
 
     info: distance, goal_index (the goal the state counted for), min_distances [K] (inf for
     goals not reached yet; final at truncation), mean_min_distance (at truncation), step,
-    index, budgets, physics.
+    index, budgets, physics; for Jaco also pinch_distance (the hand's pinch site to the current
+    goal's) and min_pinch_distances [K], the same minima for the pinch-site position alone.
     """
 
     kind = "multigoal"
@@ -80,8 +81,14 @@ class MultiGoalEnv(SuiteEnv):
             "time_left": np.maximum(self._deadlines - self._t, 0).astype(np.float32),
         }
 
-    def _info(self, dist, goal_index):
-        info = {
+    def _info(self, dist, goal_index, obs):
+        info = {}
+        if self.reports_pinch:
+            d = pinch(obs, self._goals[goal_index])
+            if self._t:
+                self._min_pinch[goal_index] = min(self._min_pinch[goal_index], d)
+            info = {"pinch_distance": d, "min_pinch_distances": self._min_pinch.copy()}
+        info |= {
             "distance": float(dist),
             "goal_index": goal_index,
             "min_distances": self._mins.copy(),
@@ -102,7 +109,8 @@ class MultiGoalEnv(SuiteEnv):
         self._goal_physics = entry.get("goal_physics")
         self._deadlines = np.asarray(entry["budget"], np.int64)
         self._t, self._mins = 0, np.full(self.num_goals, np.inf)
-        return self._obs(obs), self._info(l2(obs, self._goals[0]), 0)
+        self._min_pinch = np.full(self.num_goals, np.inf)
+        return self._obs(obs), self._info(l2(obs, self._goals[0]), 0, obs)
 
     def step(self, action):
         if self._t >= self._deadlines[-1]:
@@ -112,7 +120,7 @@ class MultiGoalEnv(SuiteEnv):
         self._t += 1
         dist = l2(obs, self._goals[k])
         self._mins[k] = min(self._mins[k], float(dist))
-        return self._obs(obs), float(-dist), False, bool(self._t >= self._deadlines[-1]), self._info(dist, k)
+        return self._obs(obs), float(-dist), False, bool(self._t >= self._deadlines[-1]), self._info(dist, k, obs)
 
     def _current_goal_physics(self):
         return None if self._goal_physics is None else self._goal_physics[self._current()]

@@ -12,7 +12,6 @@ from gymnasium import spaces
 
 from maskdp_envs.base import check_array
 from maskdp_envs.suite_env import SuiteEnv
-from maskdp_envs.tasks import EPISODE_STEPS
 
 
 class PromptEnv(SuiteEnv):
@@ -48,10 +47,10 @@ class PromptEnv(SuiteEnv):
         super().__init__(domain, task, suite, render_mode, order, **render_kwargs)
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"horizon must be a positive int (the paper uses 20, 40, 60); got {horizon!r}")
-        if horizon > EPISODE_STEPS:
+        limit = self.spec_info.episode_steps
+        if horizon > limit:
             raise ValueError(
-                f"horizon {horizon} runs past the task's {EPISODE_STEPS}-step limit; the longest "
-                f"possible is {EPISODE_STEPS}"
+                f"horizon {horizon} runs past the task's {limit}-step limit; the longest possible is {limit}"
             )
         self.horizon = int(horizon)
         self.context = int(self.suite.arrays["prompt_obs"].shape[1])

@@ -35,14 +35,13 @@ def relabel_tasks(domain: str, tasks: Sequence[str], physics) -> dict[str, np.nd
     check_array("physics states", physics, (len(physics), dim), f" for {specs[0].name}")
     envs = [DMControlEnv(domain, t) for t in tasks]
     try:
-        sim = envs[0].physics  # one domain, one model: every task's reward reads the same physics
-        task_objs = [env._dm.task for env in envs]
+        # one domain, one model: every task's reward reads the first env's simulator
+        first = envs[0]
         rewards = {t: np.zeros((len(physics), 1), np.float32) for t in tasks}
         for i in range(1, len(physics)):
-            with sim.reset_context():
-                sim.set_state(physics[i])
-            for t, obj in zip(tasks, task_objs):
-                rewards[t][i, 0] = obj.get_reward(sim)
+            first._backend.write_state(first._dm, physics[i])
+            for t, env in zip(tasks, envs):
+                rewards[t][i, 0] = env._backend.reward_at(env._dm, first._dm.physics)
     finally:
         for env in envs:
             env.close()

@@ -9,6 +9,9 @@ A suite is one `.npz` file (loaded with `allow_pickle=False`) holding arrays plu
 - ``prompt``: start index uniform in [100, 850), the C steps before it as the prompt, and the
   episode's own return over the next 20 / 40 / 60 steps as the reference.
 
+Jaco's episodes last 250 steps, so its starts are drawn from [0, 200) (goal), [0, 180)
+(multigoal) and [20, 180) (prompt) instead (`START_RANGES`); offsets and horizons are the same.
+
 Index conventions are ExoRL's: `observation[k]` and `physics[k]` are the state after k steps
 (k = 0 is the reset), and `action[k]`, `reward[k]` belong to the step that led into state k.
 Episodes are visited in a fresh random order on every pass, so every held-out episode is used.
@@ -206,6 +209,20 @@ def _episode_order(rng: np.random.Generator, n_episodes: int, n: int) -> np.ndar
     return np.concatenate([rng.permutation(n_episodes) for _ in range(passes)])[:n]
 
 
+START_RANGES = {  # (kind, episode length) -> where starts are drawn; the paper's for 1000 steps
+    ("goal", 1000): (0, 900),
+    ("multigoal", 1000): (0, 900),
+    ("prompt", 1000): (100, 850),
+    ("goal", 250): (0, 200),
+    ("multigoal", 250): (0, 180),
+    ("prompt", 250): (20, 180),
+}
+
+
+def default_start_range(kind: str, domain: str, task: str) -> tuple[int, int]:
+    return START_RANGES[(kind, task_spec(domain, task).episode_steps)]
+
+
 def _check_episodes(episodes: list[Mapping[str, np.ndarray]], need_len: int) -> None:
     if not episodes:
         raise ValueError("no episodes given: a suite is generated from held-out episodes")
@@ -223,11 +240,12 @@ def generate_goal_suite(
     task: str,
     seed: int,
     n: int = 300,
-    start_range=(0, 900),
+    start_range=None,
     offset_range=(15, 20),
     slack: int = 3,
 ) -> Suite:
     episodes = list(episodes)
+    start_range = start_range or default_start_range("goal", domain, task)
     _check_episodes(episodes, start_range[1] + offset_range[1])
     rng = np.random.default_rng(seed)
     eps = _episode_order(rng, len(episodes), n)
@@ -258,12 +276,13 @@ def generate_multigoal_suite(
     task: str,
     seed: int,
     n: int = 100,
-    start_range=(0, 900),
+    start_range=None,
     offsets=(12, 24, 36, 48, 60),
     slack: int = 5,
 ) -> Suite:
     episodes = list(episodes)
     offsets = np.asarray(offsets, dtype=np.int64)
+    start_range = start_range or default_start_range("multigoal", domain, task)
     _check_episodes(episodes, start_range[1] + int(offsets.max()))
     rng = np.random.default_rng(seed)
     eps = _episode_order(rng, len(episodes), n)
@@ -291,11 +310,12 @@ def generate_prompt_suite(
     seed: int,
     n: int = 100,
     context: int = 5,
-    start_range=(100, 850),
+    start_range=None,
     horizons=(20, 40, 60),
 ) -> Suite:
     """The prompt is the C states before the start, each paired with the action taken in it."""
     episodes = list(episodes)
+    start_range = start_range or default_start_range("prompt", domain, task)
     _check_episodes(episodes, start_range[1] + max(horizons) + 1)
     if start_range[0] < context:
         raise ValueError(f"start_range {start_range} leaves no room for a prompt of {context} steps")

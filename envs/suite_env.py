@@ -27,6 +27,7 @@ class SuiteEnv(gym.Env):
     def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
         self.task_env = DMControlEnv(domain, task, render_mode=render_mode, **render_kwargs)
         self.spec_info = self.task_env.spec_info
+        self.reports_pinch = self.spec_info.domain == "jaco"  # an arm: where the hand is, too
         self.suite = resolve_suite(suite, domain, task, self.kind)
         self.render_mode = render_mode
         self.metadata = {
@@ -121,6 +122,13 @@ class SuiteEnv(gym.Env):
         self.task_env.close()
         if self._goal_renderer is not None:
             self._goal_renderer.close()
+
+
+def pinch(a, b) -> float:
+    """Jaco: the distance between the pinch-site positions of two flat observations."""
+    from maskdp_envs.jaco import pinch_distance
+
+    return float(pinch_distance(a, b))
 
 
 def l2(a, b) -> np.ndarray:

@@ -1,10 +1,11 @@
-"""The seven dm-control tasks of MaskDP and how to build them.
+"""The eight dm-control tasks of MaskDP and how to build them.
 
 `cheetah run_backward` is not part of dm-control: as in the MaskDP authors' code it is
 the cheetah run reward with the speed sign flipped. Both cheetah tasks use a ground
 plane of twice the stock length (centred on the origin) so that long runs in either
 direction stay on the rendered floor; MuJoCo planes collide as infinite planes, so the
-dynamics are the stock ones.
+dynamics are the stock ones. `jaco reach` is dm-control's composer task
+`manipulation.load("reach_site_features")` (see `maskdp_envs.jaco`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,11 @@ TASKS: dict[str, tuple[str, ...]] = {
     "walker": ("stand", "walk", "run"),
     "cheetah": ("run", "run_backward"),
     "quadruped": ("walk", "run"),
+    "jaco": ("reach",),
 }
+# The domains with bundled experts, datasets, suites and zoo models: what `benchmark`, `train-zoo`
+# and the README's tables cover by default.
+ZOO_DOMAINS: tuple[str, ...] = ("walker", "cheetah", "quadruped")
 
 
 @dataclass(frozen=True)
@@ -30,13 +35,24 @@ class TaskSpec:
     action_dim: int
     physics_dim: int
     control_timestep: float
+    episode_steps: int = 1000
 
     @property
     def name(self) -> str:
         return f"{self.domain}-{self.task}"
 
+    @property
+    def state_layout(self) -> str:
+        """What a stored physics state holds, in order."""
+        return "qpos, qvel, target position" if self.domain == "jaco" else "qpos, qvel, act"
 
-_SIZES = {"walker": (24, 6, 18, 0.025), "cheetah": (17, 6, 18, 0.01), "quadruped": (78, 12, 57, 0.02)}
+
+_SIZES = {
+    "walker": (24, 6, 18, 0.025, 1000),
+    "cheetah": (17, 6, 18, 0.01, 1000),
+    "quadruped": (78, 12, 57, 0.02, 1000),
+    "jaco": (45, 9, 21, 0.04, 250),
+}
 
 
 def check_task(domain: str, task: str) -> None:
@@ -87,12 +103,19 @@ def _cheetah_env(task: str, random, environment_kwargs):
     )
 
 
-EPISODE_STEPS = 1000  # dm-control's time limit for every task here, in env steps (action repeat 1)
+EPISODE_STEPS = 1000  # dm-control's time limit of the suite tasks, in env steps (action repeat 1); Jaco: 250
 
 
 def load_dm_env(domain: str, task: str, seed: int | None = None, environment_kwargs: dict | None = None):
-    """Build the dm-control environment for one of our tasks (action repeat 1, 1000 steps)."""
+    """Build the dm-control environment for one of our tasks (action repeat 1, its own step
+    limit). Jaco's is a composer environment and takes no `environment_kwargs`."""
     check_task(domain, task)
+    if domain == "jaco":
+        from maskdp_envs.jaco import load_jaco
+
+        if environment_kwargs:
+            raise ValueError(f"the Jaco composer task takes no environment_kwargs; got {sorted(environment_kwargs)}")
+        return load_jaco(seed)
     random = np.random.RandomState(seed)
     if domain == "cheetah":
         return _cheetah_env(task, random, environment_kwargs)

@@ -7,12 +7,12 @@ import json
 
 import pytest
 
-from maskdp_envs.tasks import TASKS
+from maskdp_envs.tasks import ZOO_DOMAINS
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.zoo.train import MODEL_TYPES, ZOO_STEPS, zoo_name
 
 
-@pytest.mark.parametrize("domain", list(TASKS))
+@pytest.mark.parametrize("domain", ZOO_DOMAINS)
 def test_every_model_of_a_domain_has_the_domains_zoo_recipe(domain):
     recipes = {}
     for model_type in MODEL_TYPES:

@@ -22,7 +22,7 @@ def test_unknown_task_is_refused(capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["collect", "--task", "dog-walk", "--out", "x"])
     assert exit_.value.code == 2
-    assert "unknown domain 'dog': expected one of ['cheetah', 'quadruped', 'walker']" in capsys.readouterr().err
+    assert "unknown domain 'dog': expected one of ['cheetah', 'jaco', 'quadruped', 'walker']" in capsys.readouterr().err
 
 
 def test_unknown_model_lists_what_is_available():

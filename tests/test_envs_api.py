@@ -14,9 +14,9 @@ from maskdp_envs.tasks import all_tasks, load_dm_env, task_spec
 TASK_IDS = [f"maskdp/{d}-{t}-v0" for d, t in all_tasks()]
 
 
-def test_registry_has_all_28_ids():
+def test_registry_has_all_32_ids():
     ids = env_ids()
-    assert len(ids) == 28 and all(i in gym.registry for i in ids)
+    assert len(ids) == 32 and all(i in gym.registry for i in ids)
 
 
 @pytest.mark.parametrize("env_id", TASK_IDS)
@@ -34,7 +34,7 @@ def test_suite_env_passes_check_env(domain, task, kind, suite_paths):
     check_env(env.unwrapped, skip_render_check=True)
 
 
-@pytest.mark.parametrize("domain,task", all_tasks())
+@pytest.mark.parametrize("domain,task", [t for t in all_tasks() if t[0] != "jaco"])  # jaco: tests/test_jaco.py
 def test_observation_is_dm_control_flat_observation_order(domain, task):
     """Spec order, as `flat_observation=True` gives, not gymnasium's sorted-Dict order."""
     ours = DMControlEnv(domain, task)

@@ -16,9 +16,15 @@ from maskdp_zoo.commands.common import nonnegative_int, positive_int
 
 
 def add_arguments(p):
-    from maskdp_envs.tasks import TASKS
+    from maskdp_envs.tasks import TASKS, ZOO_DOMAINS
 
-    p.add_argument("--domain", nargs="+", default=list(TASKS), choices=list(TASKS))
+    p.add_argument(
+        "--domain",
+        nargs="+",
+        default=list(ZOO_DOMAINS),
+        choices=list(TASKS),
+        help=f"default: the domains with a bundled zoo ({' '.join(ZOO_DOMAINS)})",
+    )
     p.add_argument(
         "--kind", nargs="+", default=["goal", "multigoal", "prompt"], choices=["goal", "multigoal", "prompt"]
     )

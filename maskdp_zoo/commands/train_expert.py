@@ -108,7 +108,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--stop-at-return",
         type=float,
         help="stop once a periodic evaluation reaches this mean return and a confirming "
-        "--final-eval-episodes x 1000-step measurement does too",
+        "--final-eval-episodes x full-episode measurement does too",
     )
     g.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
     g.add_argument(
@@ -184,6 +184,7 @@ def run(args) -> int:
 def _evaluate_only(args) -> int:
     import torch
 
+    from maskdp_envs.tasks import task_spec
     from maskdp_zoo.experts.export import measure_export
     from maskdp_zoo.experts.train import default_export_dir
 
@@ -194,7 +195,8 @@ def _evaluate_only(args) -> int:
     returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task)
     print(
         f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
-        f"1000-step episodes (seeds {args.seed}..{args.seed + args.episodes - 1}); "
+        f"{task_spec(*args.task).episode_steps if args.task else 'full'}-step episodes "
+        f"(seeds {args.seed}..{args.seed + args.episodes - 1}); "
         f"returns {[round(float(r), 1) for r in returns]}"
     )
     return 0

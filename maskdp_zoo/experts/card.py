@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from maskdp_envs import stack
+from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.actor import CONFIG_FILE
 from maskdp_zoo.experts.targets import TARGETS
 from maskdp_zoo.fileio import atomic_write_text, read_csv
@@ -23,19 +24,20 @@ def write_model_card(export_dir: str | Path) -> Path:
     c = json.loads((export_dir / CONFIG_FILE).read_text())
     name = f"{c['domain']}-{c['task']}"
     final = c.get("eval_kind") == "final"
+    steps = task_spec(c["domain"], c["task"]).episode_steps
     lines = [
         f"# TD3 expert for `maskdp/{name}-v0`",
         "",
         f"A deterministic TD3 actor (MLP {' x '.join(map(str, c['hidden_sizes']))}, ReLU, tanh output) for the "
         f"dm-control task {name} (obs {c['obs_dim']} dims, action {c['action_dim']} dims in [-1, 1], "
-        "1000-step episodes, action repeat 1), trained with `maskdp_zoo.experts` (our own TD3 code).",
+        f"{steps}-step episodes, action repeat 1), trained with `maskdp_zoo.experts` (our own TD3 code).",
         "",
     ]
     lines += ["## Measured return", ""]
     if final:
         lines += [
             f"**{c['eval_mean_return']:.1f} ± {c['eval_std_return']:.1f}** (mean ± std of the undiscounted "
-            f"return over {c['eval_episodes']} deterministic 1000-step episodes, reset seeds "
+            f"return over {c['eval_episodes']} deterministic {steps}-step episodes, reset seeds "
             f"{c['eval_seed']}..{c['eval_seed'] + c['eval_episodes'] - 1}), measured with:",
             "",
             "```",

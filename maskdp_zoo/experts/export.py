@@ -103,7 +103,7 @@ def save_snapshot(actor: Actor, export_dir: Path, step: int, eval_mean: float | 
 def measure_export(
     export_dir: str | Path, episodes: int = 10, seed: int = FINAL_SEED, expect_task: tuple[str, str] | None = None
 ) -> np.ndarray:
-    """Evaluate an exported expert for `episodes` deterministic 1000-step episodes, record
+    """Evaluate an exported expert for `episodes` deterministic full-length episodes, record
     the result in its config.json (eval_*) and rewrite its model card."""
     export_dir = Path(export_dir)
     expert = ExpertActor.from_dir(export_dir)
@@ -204,7 +204,7 @@ class Exporter:
 
     def finish(self, episodes: int, seed: int = FINAL_SEED) -> np.ndarray:
         """The final measurement: the best and the latest actor over `episodes` deterministic
-        1000-step episodes; the higher-scoring one stays the expert. Returns its returns."""
+        full-length episodes; the higher-scoring one stays the expert. Returns its returns."""
         best = measure_export(self.dir, episodes, seed)
         latest_dir = self.dir / "latest"
         if not latest_dir.exists() or _train_steps(latest_dir) == _train_steps(self.dir):

@@ -1,5 +1,6 @@
-"""The return each TD3 expert must reach (undiscounted 1000-step return of the deterministic
-policy) before its data is the zoo's near-expert data."""
+"""The return each TD3 expert must reach (undiscounted full-episode return of the deterministic
+policy: 1000 steps, Jaco 250) before its data is the zoo's near-expert data. Jaco's is 80% of
+the most an episode can earn (reward <= 1 in each of its 250 steps)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ TARGETS = {
     ("cheetah", "run_backward"): 400,
     ("quadruped", "walk"): 600,
     ("quadruped", "run"): 400,
+    ("jaco", "reach"): 200,
 }
 
 

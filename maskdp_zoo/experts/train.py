@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 import torch
 
-from maskdp_envs.tasks import check_task
+from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.experts.export import FINAL_SEED, Exporter, measure_export, task_returns
 from maskdp_zoo.experts.rnd import RND
 from maskdp_zoo.experts.runs import already_done, checkpoint, export_meta, record_session, start
@@ -320,12 +320,13 @@ def train(
                 exporter.snapshot(agent.actor, step, None)
             if evaluated is not None and run.stop_at_return is not None and evaluated >= run.stop_at_return:
                 # Confirm with the final protocol on this actor before stopping.
+                full = task_spec(run.domain, run.task).episode_steps  # the final protocol's episode length
                 r = task_returns(
-                    agent.act, run.domain, run.task, cfg.final_eval_episodes, FINAL_SEED, 1000, env=eval_env
+                    agent.act, run.domain, run.task, cfg.final_eval_episodes, FINAL_SEED, full, env=eval_env
                 )
                 log(
                     f"step {step}: eval {evaluated:.1f} >= --stop-at-return {run.stop_at_return}; "
-                    f"confirmation over {cfg.final_eval_episodes} x 1000 steps: {r.mean():.1f} ± {r.std():.1f}"
+                    f"confirmation over {cfg.final_eval_episodes} x {full} steps: {r.mean():.1f} ± {r.std():.1f}"
                 )
                 if r.mean() >= run.stop_at_return:
                     exporter.promote(agent.actor, evaluated, export_meta(run, state, wall(), first_command, EVAL_SEED))

@@ -11,7 +11,7 @@ all is skipped whole (random included), so the command covers whatever the zoo h
 from __future__ import annotations
 
 from maskdp_envs.suite import resolve_suite, suite_name
-from maskdp_envs.tasks import TASKS, task_spec
+from maskdp_envs.tasks import TASKS, ZOO_DOMAINS, task_spec
 from maskdp_zoo.evaluation import RandomPolicy, evaluate
 from maskdp_zoo.hub import bundled_names
 from maskdp_zoo.policies import from_pretrained
@@ -57,7 +57,7 @@ def plan(domains, kinds, horizons, available) -> tuple[list[tuple], list[str]]:
 
 
 def run_benchmark(
-    domains=tuple(TASKS),
+    domains=ZOO_DOMAINS,
     kinds=("goal", "multigoal", "prompt"),
     seeds=(0, 1, 2),
     limit=None,
