@@ -102,3 +102,12 @@ def test_renders_a_frame():
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def test_video_of_a_jaco_goal_rollout(suite_paths, tmp_path):
+    from maskdp_zoo.cli import main
+
+    out = tmp_path / "jaco.gif"
+    args = ["video", "--model", "random", "--task", "jaco-reach", "--kind", "goal", "--width", "64", "--height", "48"]
+    assert main([*args, "--suite", str(suite_paths[("jaco", "reach", "goal")]), "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000

@@ -37,7 +37,8 @@ def add_arguments(p):
         "--episodes",
         type=positive_int,
         default=None,
-        help="1000-step episodes (default: near-expert 200, heldout 20, mixed and mixed-v2 200; else 10)",
+        help="episodes (default: near-expert 200, heldout 20, mixed and mixed-v2 200 of 1000 steps, four "
+        "times as many of Jaco's 250; else 10)",
     )
     p.add_argument(
         "--noise",

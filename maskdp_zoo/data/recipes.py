@@ -27,7 +27,7 @@ import gymnasium as gym
 import torch
 
 from maskdp_envs import stack
-from maskdp_envs.tasks import check_task
+from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.data.collect import collect
 from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
 from maskdp_zoo.experts.targets import expert_status
@@ -36,7 +36,13 @@ from maskdp_zoo.hub import bundled_dir
 
 RECIPES = ("near-expert", "heldout", "mixed", "mixed-v2", "exploratory")
 SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000, "mixed-v2": 2_500_000}
-DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200, "mixed-v2": 200}
+DEFAULT_EPISODES = {"near-expert": 200, "heldout": 20, "mixed": 200, "mixed-v2": 200}  # of 1000 steps
+
+
+def default_episodes(recipe: str, domain: str, task: str) -> int:
+    """`DEFAULT_EPISODES`, scaled so that a task with shorter episodes (Jaco: 250 steps) gets
+    as many steps: 200 episodes of 1000 steps, or 800 of 250."""
+    return DEFAULT_EPISODES[recipe] * 1000 // task_spec(domain, task).episode_steps
 NO_EXPERT_BELOW = 0.5  # mixed-v2 keeps the snapshots that returned less than half the expert's return
 ACTION_NOISE = 0.2
 
@@ -93,7 +99,7 @@ def build_dataset(
         return dataset_dir(domain, task, recipe, root)
 
     out = dataset_dir(domain, task, recipe, root)
-    episodes = DEFAULT_EPISODES[recipe] if episodes is None else int(episodes)
+    episodes = default_episodes(recipe, domain, task) if episodes is None else int(episodes)
     seed = SEEDS[recipe]
     src = expert_dir(domain, task)
     status = expert_status(ExpertActor.from_dir(src).config)
