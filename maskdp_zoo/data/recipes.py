@@ -43,6 +43,8 @@ def default_episodes(recipe: str, domain: str, task: str) -> int:
     """`DEFAULT_EPISODES`, scaled so that a task with shorter episodes (Jaco: 250 steps) gets
     as many steps: 200 episodes of 1000 steps, or 800 of 250."""
     return DEFAULT_EPISODES[recipe] * 1000 // task_spec(domain, task).episode_steps
+
+
 NO_EXPERT_BELOW = 0.5  # mixed-v2 keeps the snapshots that returned less than half the expert's return
 ACTION_NOISE = 0.2
 
