@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Train the seven TD3 experts in two queues side by side (one CPU thread each, nice 10).
+# Train the eight TD3 experts in two queues side by side (one CPU thread each, nice 10).
 #
 #   nohup bash scripts/train_experts.sh > runs/experts/launcher.log 2>&1 &   # start / resume
 #   bash scripts/train_experts.sh status                                    # progress of every task
@@ -11,7 +11,8 @@
 # A task stopped by a signal (exit 130) or killed stops its queue; an error moves on.
 #
 # Targets (deterministic 1000-step return): walker stand >= 900, walk >= 850, run >= 500,
-# cheetah run >= 500, run_backward >= 400, quadruped walk >= 600, run >= 400. The
+# cheetah run >= 500, run_backward >= 400, quadruped walk >= 600, run >= 400; Jaco reach
+# (250-step episodes) >= 200. The
 # --stop-at-return values below leave a margin above them (a periodic evaluation is 5
 # episodes; the final one, 10, must still reach the target).
 set -u
@@ -31,6 +32,7 @@ QUEUE_B=(
   "cheetah-run           500000  620 30000,100000,200000,350000"
   "cheetah-run_backward  500000  460 30000,100000,200000,350000"
   "quadruped-walk       1000000  750 50000,200000,400000,700000"
+  "jaco-reach            500000  225 20000,60000,150000"
 )
 
 run_queue() {
