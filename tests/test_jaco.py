@@ -111,3 +111,12 @@ def test_video_of_a_jaco_goal_rollout(suite_paths, tmp_path):
     args = ["video", "--model", "random", "--task", "jaco-reach", "--kind", "goal", "--width", "64", "--height", "48"]
     assert main([*args, "--suite", str(suite_paths[("jaco", "reach", "goal")]), "--out", str(out)]) == 0
     assert out.stat().st_size > 1000
+
+
+def test_the_harness_scores_the_pinch_site_too(suite_paths):
+    from maskdp_zoo.evaluation.harness import RandomPolicy, run_suite, score
+
+    for kind in ("goal", "multigoal"):
+        suite = suite_paths[("jaco", "reach", kind)]
+        out = score(kind, run_suite(RandomPolicy(9), "jaco", "reach", kind, suite=suite, limit=3)["entries"])
+        assert 0 < out["pinch_distance"] < out["distance"]

@@ -8,6 +8,7 @@ the policy acts on the whole batch at once.
 Scores (per suite seed, then mean ± std over seeds):
 - goal: mean over entries of the minimum L2 distance to the goal within the budget;
 - multigoal: the same per goal index (goal 1..5) and averaged over goals;
+- for an arm (Jaco) also `pinch_distance`, the same minimum for the hand's pinch site alone;
 - prompt: mean return over the horizon, the expert's mean reference return, and their ratio.
 """
 
@@ -117,9 +118,15 @@ def run_sequential(policy, env: gym.Env, entries) -> list[dict]:
 
 def _record(kind: str, infos: dict, k: int) -> dict:
     if kind == "goal":
-        return {"min_distance": float(infos["min_distance"][k])}
+        out = {"min_distance": float(infos["min_distance"][k])}
+        if "min_pinch_distance" in infos:  # an arm (Jaco): where the hand got, too
+            out["min_pinch_distance"] = float(infos["min_pinch_distance"][k])
+        return out
     if kind == "multigoal":
-        return {"min_distances": [float(x) for x in infos["min_distances"][k]]}
+        out = {"min_distances": [float(x) for x in infos["min_distances"][k]]}
+        if "min_pinch_distances" in infos:
+            out["min_pinch_distances"] = [float(x) for x in infos["min_pinch_distances"][k]]
+        return out
     out = {"return": float(infos["return"][k])}
     if "reference_return" in infos and infos["_reference_return"][k]:
         out["reference_return"] = float(infos["reference_return"][k])
@@ -129,10 +136,16 @@ def _record(kind: str, infos: dict, k: int) -> dict:
 def score(kind: str, entries: list[dict]) -> dict:
     """One seed's summary of `run_suite` entries."""
     if kind == "goal":
-        return {"distance": float(np.mean([e["min_distance"] for e in entries]))}
+        out = {"distance": float(np.mean([e["min_distance"] for e in entries]))}
+        if all("min_pinch_distance" in e for e in entries):
+            out["pinch_distance"] = float(np.mean([e["min_pinch_distance"] for e in entries]))
+        return out
     if kind == "multigoal":
         per_goal = np.mean([e["min_distances"] for e in entries], axis=0)
-        return {"distance": float(per_goal.mean()), "per_goal": [float(x) for x in per_goal]}
+        out = {"distance": float(per_goal.mean()), "per_goal": [float(x) for x in per_goal]}
+        if all("min_pinch_distances" in e for e in entries):
+            out["pinch_distance"] = float(np.mean([e["min_pinch_distances"] for e in entries]))
+        return out
     ret = float(np.mean([e["return"] for e in entries]))
     out = {"return": ret}
     refs = [e["reference_return"] for e in entries if "reference_return" in e]
