@@ -4,10 +4,11 @@ pretrained on one domain's mixed data at one shared budget, then finetuned on it
 data, scored zero-shot (step 0) and at every finetuning snapshot on the goal and multigoal
 suites.
 
-Stages, each resumable and skipped once done: `pretrain` (through `train_zoo_model`, so every
-arm gets the zoo's recipe at `pretrain_steps`), `finetune` (`policy.fit` from the pretrained
-weights with a fresh optimiser and run directory; the card records the source), and `score`,
-which appends one row per (arm, step, task, kind) to `<results>/scores.csv`. `summarise`
+Stages, each resumable and skipped once done: for every arm `pretrain` (through
+`train_zoo_model`, so every arm gets the zoo's recipe at `pretrain_steps`) and its zero-shot
+score; then for every arm `finetune` (`policy.fit` from the pretrained weights with a fresh
+optimiser and run directory; the card records the source) and the scores along it. `score`
+appends one row per (arm, step, task, kind) to `<results>/scores.csv`. `summarise`
 reads that file back. The paper's claims, as checks: MaskDP-large below MaskDP-small at step
 0 and after finetuning, on both kinds; and MaskDP's gain from size above Goal-GPT's.
 """
@@ -142,10 +143,13 @@ def score(recipe: ScalingRecipe, model: str, scale: str, along: dict[int, Path])
 
 
 def run(recipe: ScalingRecipe, arms=ARMS, progress: bool = True) -> dict:
+    """Every arm pretrained and scored zero-shot first (the first claim needs nothing more),
+    then each finetuned and scored along its snapshots."""
     recipe.results().mkdir(parents=True, exist_ok=True)
     atomic_write_text(recipe.results() / "recipe.json", _recipe_json(recipe))
     for model, scale in arms:
-        pretrain(recipe, model, scale, progress)
+        score(recipe, model, scale, {0: pretrain(recipe, model, scale, progress)})
+    for model, scale in arms:
         score(recipe, model, scale, finetune(recipe, model, scale, progress))
     return summarise(recipe)
 
