@@ -21,3 +21,23 @@ def test_every_model_of_a_domain_has_the_domains_zoo_recipe(domain):
     assert all(r == recipes["maskdp"] for r in recipes.values()), recipes
     assert recipes["maskdp"]["steps"] == ZOO_STEPS[domain], (recipes["maskdp"], ZOO_STEPS[domain])
     assert recipes["maskdp"]["scale"] == "zoo"
+
+
+def test_the_bundled_mixed_data_model_is_the_small_arm_of_the_size_study():
+    from maskdp_zoo import from_pretrained
+    from maskdp_zoo.zoo.scaling import ScalingRecipe
+
+    folder = bundled_dir() / "maskdp-mixed-small-walker"
+    policy = from_pretrained("maskdp-mixed-small-walker")
+    assert (policy.config.encoder_depth, policy.config.decoder_depth, policy.config.width) == (2, 1, 64)
+    training = json.loads((folder / "training.json").read_text())
+    recipe = ScalingRecipe()
+    assert (training["steps"], training["batch_size"], training["lr"], training["seed"]) == (
+        recipe.pretrain_steps,
+        recipe.batch_size,
+        recipe.lr,
+        recipe.seed,
+    )
+    card = (folder / "README.md").read_text()
+    assert "data: mixed episodes of walker-stand, walker-walk, walker-run" in card and "--data mixed" in card
+    assert recipe.pretrained_dir("maskdp", "zoo") == folder

@@ -170,3 +170,25 @@ def test_eval_json_prints_exactly_the_results_file(tmp_path, capsys):
     printed = json.loads(out)
     assert printed == json.loads((tmp_path / "random-walker-stand.json").read_text())
     assert printed[0]["kind"] == "goal" and "intervals" in printed[0]
+
+
+def test_eval_writes_a_bundled_models_card_and_refuses_what_it_cannot(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from maskdp_zoo.hub import bundled_dir
+
+    shutil.copytree(bundled_dir() / "goal-mlp-walker", tmp_path / "goal-mlp-walker")
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    args = ["eval", "--model", "goal-mlp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "3"]
+    assert main([*args, "--out", str(tmp_path / "out"), "--update-cards"]) == 0
+    card = (tmp_path / "goal-mlp-walker" / "README.md").read_text()
+    assert "Printed by `maskdp-zoo eval --model goal-mlp-walker --task walker-stand" in card
+    rows = json.loads((tmp_path / "goal-mlp-walker" / "results.json").read_text())
+    assert [(r["task"], r["kind"], r["limit"]) for r in rows if r["command"].startswith("maskdp-zoo eval")] == [
+        ("walker-stand", "goal", 3)
+    ]
+    capsys.readouterr()
+    assert main([*args, "--update-cards", "--set", '{"goal_slack": 0}']) == 2
+    assert "no --set" in capsys.readouterr().err
+    assert main(["eval", "--model", "random", "--task", "walker-stand", "--update-cards"]) == 2
+    assert "give a bundled --model" in capsys.readouterr().err

@@ -5,6 +5,7 @@ Examples:
   maskdp-zoo eval --model td3-walker-walk --task walker-walk --kind prompt --horizon 20 40 60
   maskdp-zoo eval --model random --task cheetah-run --kind goal --seeds 0 --limit 50
   maskdp-zoo eval --model maskdp-walker --task walker-run --set '{"goal_slack": 0}'   # acting fields
+  maskdp-zoo eval --model maskdp-mixed-small-walker --task walker-walk --kind goal --update-cards
 """
 
 from __future__ import annotations
@@ -39,6 +40,11 @@ def add_arguments(p):
     p.add_argument(
         "--json", action="store_true", help="print the full results as JSON (machine output) instead of the table"
     )
+    p.add_argument(
+        "--update-cards",
+        action="store_true",
+        help="write the results, with this command, into the bundled model's card (a bundled --model, no --set)",
+    )
 
 
 def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, overrides: dict | None = None):
@@ -64,6 +70,14 @@ def run(args) -> int:
         torch.set_num_threads(args.threads)
     domain, task = args.task
     overrides = parse_overrides(args.set)
+    if args.update_cards:
+        from maskdp_zoo.hub import bundled_names
+
+        if args.model not in bundled_names() or overrides:
+            raise ValueError(
+                "--update-cards writes into a bundled model's card: give a bundled --model "
+                f"(maskdp-zoo list) and no --set; got {args.model!r}" + (f" with --set {args.set}" if overrides else "")
+            )
     policy = load_policy(args.model, domain, args.mode, overrides=overrides)
     method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
     results = []
@@ -79,11 +93,16 @@ def run(args) -> int:
                 horizon=h or 60,
                 start=args.start,
             )
-            results.append({**r, "method": method})
+            results.append({**r, "method": method, "model": args.model})
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
     if args.json:
         print(js.read_text().strip())
         return 0
     print(markdown(results))
     print(f"wrote {js} and {md}")
+    if args.update_cards:
+        from maskdp_zoo.zoo.cards import update_cards
+
+        for card in update_cards(results, "maskdp-zoo " + " ".join(args._argv)):
+            print(f"updated {card}")
     return 0
