@@ -187,15 +187,17 @@ def _evaluate_only(args) -> int:
     from maskdp_envs.tasks import task_spec
     from maskdp_zoo.experts.export import measure_export
     from maskdp_zoo.experts.train import default_export_dir
+    from maskdp_zoo.hub import read_config
 
     torch.set_num_threads(args.threads)
     export_dir = args.export_dir or (default_export_dir(*args.task) if args.task else None)
     if export_dir is None:
         raise ValueError("--evaluate-only needs --export-dir (or --task for the default one)")
     returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task)
+    c = read_config(export_dir)
     print(
         f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
-        f"{task_spec(*args.task).episode_steps if args.task else 'full'}-step episodes "
+        f"{task_spec(c['domain'], c['task']).episode_steps}-step episodes "
         f"(seeds {args.seed}..{args.seed + args.episodes - 1}); "
         f"returns {[round(float(r), 1) for r in returns]}"
     )
