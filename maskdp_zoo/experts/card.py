@@ -119,6 +119,7 @@ def write_model_card(export_dir: str | Path) -> Path:
         "",
         "```python",
         "from maskdp_zoo.experts import ExpertActor",
+        "",  # ruff's format (CI checks the cards' code blocks too)
         f'expert = ExpertActor.from_dir("{export_dir}")',
         "action = expert.act(obs)  # obs: float32 [obs_dim] or [N, obs_dim]",
         "```",
