@@ -58,5 +58,7 @@ def test_claims_compare_sizes_at_step_zero_and_at_the_last_step():
     assert c["MaskDP large below small, goal, finetuned"] is False
     assert c["MaskDP gains more from size than Goal-GPT, goal, zero-shot"] is True  # 10% against 1%
     assert c["MaskDP gains more from size than Goal-GPT, goal, finetuned"] is False
+    table["goal"][("maskdp", "zoo")] = {0: 10.0}  # zero-shot only: nothing finetuned to compare
+    assert claims(table)["MaskDP large below small, goal, finetuned"] is None
     del table["goal"][("goal-gpt", "large")]
     assert claims(table)["MaskDP gains more from size than Goal-GPT, goal, zero-shot"] is None

@@ -183,9 +183,10 @@ def summarise(recipe: ScalingRecipe) -> dict:
 def claims(table: dict) -> dict:
     def at(kind, arm, step):
         curve = table.get(kind, {}).get(arm, {})
-        if not curve:
-            return None
-        return curve.get(0) if step == "zero-shot" else curve[max(curve)]
+        if step == "zero-shot":
+            return curve.get(0)
+        finetuned = [s for s in curve if s > 0]  # not measured before any finetuning step
+        return curve[max(finetuned)] if finetuned else None
 
     out = {}
     for kind in table:
