@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from maskdp_envs.base import SuiteBackend
+
 OBS_KEYS = (
     "target_position",
     "jaco_arm/joints_pos",
@@ -47,8 +49,8 @@ def load_jaco(seed: int | None = None):
     return env
 
 
-class JacoBackend:
-    """How `DMControlEnv` drives the composer environment (see `base.SuiteBackend`)."""
+class JacoBackend(SuiteBackend):
+    """How `DMControlEnv` drives the composer environment: the suite's way, plus the target."""
 
     def __init__(self, dm):
         spec = dm.action_spec()
@@ -70,13 +72,8 @@ class JacoBackend:
         return np.concatenate([dm.physics.get_state(), np.asarray(self._target(dm).pos, dtype=np.float64)])
 
     def write_state(self, dm, state: np.ndarray) -> None:
-        physics = dm.physics
-        n = len(state) - 3
-        with physics.reset_context():
-            physics.set_state(state[:n])
-            self._target(dm).pos = state[n:]
-            physics.data.ctrl[:] = 0.0
-            physics.data.qacc_warmstart[:] = 0.0
+        self._target(dm).pos = state[-3:]  # a model parameter; the restore's forward pass places it
+        super().write_state(dm, state[:-3])
 
     def observation(self, dm) -> dict:
         """The task's observation of the simulator as it is now (after a restore)."""
@@ -87,10 +84,6 @@ class JacoBackend:
         dm.physics.reset()
         dm._random_state = np.random.RandomState()
         dm._reset_next_step = True
-
-    def reward_at(self, dm, physics) -> float:
-        """`dm`'s task reward in `physics` (a simulator of the same model)."""
-        return float(dm.task.get_reward(physics))
 
 
 def pinch_distance(obs_a, obs_b) -> np.ndarray:
