@@ -4,8 +4,9 @@ both measured in the same run on the same suite entries and policy.
     python benchmarks/eval_throughput.py [--model maskdp-walker] [--task walker-walk] [--entries 64] [--num-envs 16]
 
 Without a bundled model it uses an untrained zoo-size MaskDP (speed does not depend on the
-weights); without a bundled suite it builds one from two random-policy episodes. Prints env
-steps per second for both and the ratio batched / single.
+weights); without a bundled suite it builds one from two random-policy episodes. The two paths
+are timed in alternating rounds; prints the median env steps per second of each, the ratio
+batched / single of the medians, and each round's ratio.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import tempfile
 import time
 
 import gymnasium as gym
+import numpy as np
 import torch
 
 import maskdp_envs
@@ -40,6 +42,7 @@ def main():
     p.add_argument("--entries", type=int, default=64)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--rounds", type=int, default=4, help="timings of each path, alternating; the medians are compared")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     domain, _, task = args.task.partition("-")
@@ -63,10 +66,26 @@ def main():
     for env in envs:
         env.close()
     make_s = time.perf_counter() - t0
-    steps, single_s = one_at_a_time(policy, f"maskdp/{args.task}-goal-v0", suite, args.entries)
-    t0 = time.perf_counter()
-    run_suite(policy, domain, task, "goal", suite=suite, num_envs=args.num_envs, limit=args.entries, progress=False)
-    batched_s = time.perf_counter() - t0
+    single, batched = [], []
+    for r in range(args.rounds):  # alternating, the order flipping each round: load falls on both alike
+        for path in ("single", "batched") if r % 2 == 0 else ("batched", "single"):
+            if path == "single":
+                steps, seconds = one_at_a_time(policy, f"maskdp/{args.task}-goal-v0", suite, args.entries)
+                single.append(seconds)
+            else:
+                t0 = time.perf_counter()
+                run_suite(
+                    policy,
+                    domain,
+                    task,
+                    "goal",
+                    suite=suite,
+                    num_envs=args.num_envs,
+                    limit=args.entries,
+                    progress=False,
+                )
+                batched.append(time.perf_counter() - t0)
+    single_s, batched_s = float(np.median(single)), float(np.median(batched))
     print(
         json.dumps(
             {
@@ -76,6 +95,8 @@ def main():
                 "env_steps": steps,
                 "num_envs": args.num_envs,
                 "threads": args.threads,
+                "rounds": args.rounds,
+                "ratio_per_round": [round(a / b, 3) for a, b in zip(single, batched)],
                 "first_make_of_all_envs_s": round(make_s, 2),
                 "single_env_steps_per_s": round(steps / single_s, 1),
                 "batched_env_steps_per_s": round(steps / batched_s, 1),

@@ -2,8 +2,8 @@
 
 Each suite entry is one episode; the env sets the budget (goal: T + 3, multigoal: offset + 5,
 prompt: the horizon), so every method gets the same budget. Entries are dealt round-robin to
-the sub-envs of a Gymnasium vector env (autoreset walks each sub-env through its share), and
-the policy acts on the whole batch at once.
+`num_envs` envs, each walking through its share, and the policy acts on the whole batch at
+once, as on a Gymnasium vector env's observations (one array per key, one row per env).
 
 Scores (per suite seed, then mean ± std over seeds):
 - goal: mean over entries of the minimum L2 distance to the goal within the budget;
@@ -74,30 +74,37 @@ def run_suite(
     orders = [entries[k::num_envs] for k in range(num_envs)]
     kwargs = {"suite": suite, **({"horizon": horizon} if kind == "prompt" else {})}
     env_id = f"maskdp/{domain}-{task}-{kind}-v0"
-    venv = gym.vector.SyncVectorEnv([lambda k=k: gym.make(env_id, order=orders[k], **kwargs) for k in range(num_envs)])
+    envs = [gym.make(env_id, order=orders[k], **kwargs) for k in range(num_envs)]
     if hasattr(policy, "check_env"):
-        policy.check_env(venv)
+        policy.check_env(envs[0])
     if hasattr(policy, "reset"):
         policy.reset()
     step = _step_fn(policy, kind)
     remaining = np.array([len(o) for o in orders])
     results: dict[int, dict] = {}
-    obs, _ = venv.reset(seed=seed)
-    starts, pending = np.ones(num_envs, bool), np.zeros(num_envs, bool)
+    latest = [env.reset(seed=seed + k)[0] for k, env in enumerate(envs)]  # each env's observation
+    starts = np.ones(num_envs, bool)
     bar = tqdm(total=len(entries), desc=f"{env_id} s{seed}", unit="ep", disable=not progress, leave=False)
     t0 = time.time()
     while remaining.sum() > 0:
+        obs = {key: np.stack([o[key] for o in latest]) for key in latest[0]}  # fresh arrays, rows = envs
         actions = np.asarray(step(obs, starts), dtype=np.float32)
-        obs, _, terminated, truncated, infos = venv.step(actions)
-        starts = pending  # NEXT_STEP autoreset: this step reset the sub-envs that were done, so obs is their first
-        done = terminated | truncated
-        for k in np.flatnonzero(done & (remaining > 0)):
-            results[int(infos["index"][k])] = _record(kind, infos, k)
-            remaining[k] -= 1
-            bar.update(1)
-        pending = done
+        starts = np.zeros(num_envs, bool)
+        # A plain loop over the envs: a done env records its final info and resets at once
+        # (no wasted step). Once its entries are all done it stands still at that reset,
+        # its row a valid first observation whose actions are ignored.
+        for k in np.flatnonzero(remaining > 0):
+            o, _, terminated, truncated, info = envs[k].step(actions[k])
+            if terminated or truncated:
+                results[int(info["index"])] = _record(kind, info)
+                remaining[k] -= 1
+                bar.update(1)
+                o, _ = envs[k].reset()
+                starts[k] = True
+            latest[k] = o
     bar.close()
-    venv.close()
+    for env in envs:
+        env.close()
     return {"entries": [results[i] for i in entries], "seconds": time.time() - t0, "num_envs": num_envs}
 
 
@@ -116,20 +123,21 @@ def run_sequential(policy, env: gym.Env, entries) -> list[dict]:
     return infos
 
 
-def _record(kind: str, infos: dict, k: int) -> dict:
+def _record(kind: str, info: dict) -> dict:
+    """What the harness keeps of an episode's final `info`."""
     if kind == "goal":
-        out = {"min_distance": float(infos["min_distance"][k])}
-        if "min_pinch_distance" in infos:  # an arm (Jaco): where the hand got, too
-            out["min_pinch_distance"] = float(infos["min_pinch_distance"][k])
+        out = {"min_distance": float(info["min_distance"])}
+        if "min_pinch_distance" in info:  # an arm (Jaco): where the hand got, too
+            out["min_pinch_distance"] = float(info["min_pinch_distance"])
         return out
     if kind == "multigoal":
-        out = {"min_distances": [float(x) for x in infos["min_distances"][k]]}
-        if "min_pinch_distances" in infos:
-            out["min_pinch_distances"] = [float(x) for x in infos["min_pinch_distances"][k]]
+        out = {"min_distances": [float(x) for x in info["min_distances"]]}
+        if "min_pinch_distances" in info:
+            out["min_pinch_distances"] = [float(x) for x in info["min_pinch_distances"]]
         return out
-    out = {"return": float(infos["return"][k])}
-    if "reference_return" in infos and infos["_reference_return"][k]:
-        out["reference_return"] = float(infos["reference_return"][k])
+    out = {"return": float(info["return"])}
+    if info.get("reference_return") is not None:
+        out["reference_return"] = float(info["reference_return"])
     return out
 
 

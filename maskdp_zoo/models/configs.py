@@ -405,8 +405,9 @@ class TrainConfig:
 
 # The zoo's training budget per domain. Walker was continued to 80k steps to work on its
 # single-goal near misses (learning curves in docs/experiments.md); cheetah and quadruped
-# are at 40k, and so is Jaco (one task, as many steps of data as a suite task's).
-ZOO_STEPS = {"walker": 80_000, "cheetah": 40_000, "quadruped": 40_000, "jaco": 40_000}
+# are at 40k. Jaco has one task and 250-step episodes (reaching horizons of a few dozen
+# steps); its zoo is trained at 20k, with the 10k snapshot scored beside it (docs/jaco.md).
+ZOO_STEPS = {"walker": 80_000, "cheetah": 40_000, "quadruped": 40_000, "jaco": 20_000}
 
 
 __all__ = [
