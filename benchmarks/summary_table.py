@@ -8,7 +8,8 @@ prints, per domain, single-goal and multi-goal reaching (min-L2 distance, lower 
 and prompting at 60 steps (return as a fraction of the expert's, higher is better). Each cell
 is the IQM over every (suite seed, entry) score with its 95% stratified-bootstrap interval
 (`maskdp_zoo.evaluation.report.cell`; prompting to 3 decimals, its intervals being narrow);
-the best learned method of each row by IQM is in bold. The last column is closed-loop
+the best learned method of each row by IQM is in bold. An arm (Jaco) adds, under each reaching
+row, the mean min distance of its pinch site to the goal's, in metres. The last column is closed-loop
 MaskDP's call against each other learned method: better or worse only where the two
 intervals do not overlap (`report.call`). With `--before DIR` (the same layout), each cell
 also shows the IQM in DIR.
@@ -88,14 +89,33 @@ def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
             others = {m: c for m, c in cells.items() if c and m not in ("random", OURS, "MaskDP (open)")}
             texts.append(verdict(cells.get(OURS), others, best is min))
             out.append(f"| {task} {label} | " + " | ".join(texts) + " |")
+            if any(c and "pinch_distance" in c["summary"] for c in cells.values()):
+                out.append(pinch_row(task, label, cells, methods))
     return "\n".join(out)
+
+
+def pinch_row(task: str, label: str, cells: dict, methods: list[str]) -> str:
+    """An arm's extra row: where the hand got, the pinch site's min distance to the goal's in
+    metres, mean over suite seeds (the mean over entries within each); best learned in bold."""
+    means = {
+        m: c["summary"]["pinch_distance"]["mean"] for m, c in cells.items() if c and "pinch_distance" in c["summary"]
+    }
+    learned = [v for m, v in means.items() if m != "random"]
+    texts = []
+    for m in methods:
+        if m not in means:
+            texts.append("")
+            continue
+        text = f"{means[m]:.3f}"
+        texts.append(f"**{text}**" if m != "random" and means[m] == min(learned) else text)
+    return f"| {task} {label}, pinch site (m, mean) | " + " | ".join(texts) + " |  |"
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--results", default="results/limit100")
     p.add_argument("--before", default=None, help="an older results directory of the same layout, to compare with")
-    p.add_argument("--domains", nargs="+", default=["walker", "cheetah", "quadruped"])
+    p.add_argument("--domains", nargs="+", default=["walker", "cheetah", "quadruped", "jaco"])
     args = p.parse_args()
     for domain in args.domains:
         rows = load(Path(args.results), domain)

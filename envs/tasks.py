@@ -22,7 +22,7 @@ TASKS: dict[str, tuple[str, ...]] = {
 }
 # The domains with bundled experts, datasets, suites and zoo models: what `benchmark`, `train-zoo`
 # and the README's tables cover by default.
-ZOO_DOMAINS: tuple[str, ...] = ("walker", "cheetah", "quadruped")
+ZOO_DOMAINS: tuple[str, ...] = ("walker", "cheetah", "quadruped", "jaco")
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ queue() {
 # Balanced by measured cost at the zoo preset (1 thread, 40k steps): MaskDP ~100-120 min,
 # Goal-GPT ~60-80, GPT ~100, Goal-MLP ~10. A domain finishes before the next one starts.
 # Quadruped's experts are final below their targets; its zoo is trained on their data.
-DOMAINS=${DOMAINS:-walker cheetah quadruped}
+DOMAINS=${DOMAINS:-walker cheetah quadruped jaco}
 A=() B=()
 for d in $DOMAINS; do A+=("$d maskdp" "$d goal-gpt"); B+=("$d gpt" "$d goal-mlp"); done
 if [ "$QUEUES" = 1 ]; then

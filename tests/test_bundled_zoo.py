@@ -23,15 +23,16 @@ def test_every_model_of_a_domain_has_the_domains_zoo_recipe(domain):
     assert recipes["maskdp"]["scale"] == "zoo"
 
 
-def test_the_bundled_mixed_data_model_is_the_small_arm_of_the_size_study():
+@pytest.mark.parametrize("scale,depths", [("zoo", (2, 1)), ("large", (3, 2))])
+def test_the_bundled_mixed_data_models_are_the_maskdp_arms_of_the_size_study(scale, depths):
     from maskdp_zoo import from_pretrained
     from maskdp_zoo.zoo.scaling import ScalingRecipe
 
-    folder = bundled_dir() / "maskdp-mixed-small-walker"
-    policy = from_pretrained("maskdp-mixed-small-walker")
-    assert (policy.config.encoder_depth, policy.config.decoder_depth, policy.config.width) == (2, 1, 64)
-    training = json.loads((folder / "training.json").read_text())
     recipe = ScalingRecipe()
+    folder = recipe.pretrained_dir("maskdp", scale)
+    policy = from_pretrained(folder.name)
+    assert (policy.config.encoder_depth, policy.config.decoder_depth, policy.config.width) == (*depths, 64)
+    training = json.loads((folder / "training.json").read_text())
     assert (training["steps"], training["batch_size"], training["lr"], training["seed"]) == (
         recipe.pretrain_steps,
         recipe.batch_size,
@@ -40,4 +41,6 @@ def test_the_bundled_mixed_data_model_is_the_small_arm_of_the_size_study():
     )
     card = (folder / "README.md").read_text()
     assert "data: mixed episodes of walker-stand, walker-walk, walker-run" in card and "--data mixed" in card
-    assert recipe.pretrained_dir("maskdp", "zoo") == folder
+    assert "Not measured yet" not in card  # its zero-shot results, with their commands
+    for task in ("walker-stand", "walker-walk", "walker-run"):
+        assert f"--model {folder.name} --task {task} --kind goal multigoal" in card

@@ -210,3 +210,19 @@ def test_tables_lead_with_iqm_intervals_and_call_wins_only_where_intervals_do_no
     assert "± 0.00" not in text.split("### Details")[0] and "mean ± std over seeds" not in text
     made = {p.name for p in all_charts(results, tmp_path)}
     assert {"single_goal.png", "single_goal_intervals.png", "single_goal_profile.png"} <= made
+
+
+def test_prompt_ratios_leave_out_entries_where_the_expert_earned_nothing():
+    from maskdp_zoo.evaluation.harness import MIN_REFERENCE_PER_STEP, entry_scores
+
+    h = 20
+    entries = [
+        {"return": 10.0, "reference_return": 12.5, "horizon": h},
+        {"return": 0.5, "reference_return": 1e-127, "horizon": h},  # an expert that never neared the target
+        {"return": 1.0, "reference_return": MIN_REFERENCE_PER_STEP * h, "horizon": h},  # at the floor: kept
+    ]
+    np.testing.assert_allclose(entry_scores("prompt", entries), [0.8, 1.0 / (MIN_REFERENCE_PER_STEP * h)])
+    assert entry_scores("prompt", entries[1:2]) is None  # no entry with a defined ratio
+    assert entry_scores("prompt", [{"return": 1.0, "horizon": h}]) is None  # the suite holds no reference
+    # the seed summary stays the ratio of means over every entry
+    assert score("prompt", entries)["ratio"] == pytest.approx(np.mean([10.0, 0.5, 1.0]) / np.mean([12.5, 1e-127, 0.02]))

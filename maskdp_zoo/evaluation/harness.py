@@ -135,7 +135,7 @@ def _record(kind: str, info: dict) -> dict:
         if "min_pinch_distances" in info:
             out["min_pinch_distances"] = [float(x) for x in info["min_pinch_distances"]]
         return out
-    out = {"return": float(info["return"])}
+    out = {"return": float(info["return"]), "horizon": int(info["horizon"])}
     if info.get("reference_return") is not None:
         out["reference_return"] = float(info["reference_return"])
     return out
@@ -163,17 +163,30 @@ def score(kind: str, entries: list[dict]) -> dict:
     return out
 
 
+MIN_REFERENCE_PER_STEP = 1e-3
+"""A prompt entry's return ratio is defined where the expert earned at least this much per step
+of the horizon (dm-control's rewards lie in [0, 1]). Below it, as where the Jaco expert's one
+failed episode never nears the target (references down to 1e-127), the ratio measures float
+rounding, not skill; such entries are left out of the per-entry scores."""
+
+
+def defined_ratio(entry: dict) -> bool:
+    return entry["reference_return"] >= MIN_REFERENCE_PER_STEP * entry["horizon"]
+
+
 def entry_scores(kind: str, entries: list[dict]) -> np.ndarray | None:
     """One score per entry, the table's metric: the min distance (goal), the mean of the goals'
-    min distances (multigoal), or the return as a fraction of the reference (prompt; None
-    where the suite holds no reference)."""
+    min distances (multigoal), or the return as a fraction of the reference (prompt, over the
+    entries where the ratio is defined, `defined_ratio`; None where the suite holds no
+    reference or no entry has a defined ratio)."""
     if kind == "goal":
         return np.array([e["min_distance"] for e in entries])
     if kind == "multigoal":
         return np.array([np.mean(e["min_distances"]) for e in entries])
     if not all("reference_return" in e and e["reference_return"] > 0 for e in entries):
         return None
-    return np.array([e["return"] / e["reference_return"] for e in entries])
+    scores = np.array([e["return"] / e["reference_return"] for e in entries if defined_ratio(e)])
+    return scores if scores.size else None
 
 
 def evaluate(
@@ -212,6 +225,11 @@ def evaluate(
         per_seed[int(s)] = {
             **score(kind, run["entries"]),
             "episodes": len(run["entries"]),
+            **(
+                {"undefined_ratio_entries": sum(not defined_ratio(e) for e in run["entries"])}
+                if kind == "prompt" and all("reference_return" in e for e in run["entries"])
+                else {}
+            ),
             "seconds": round(run["seconds"], 2),
         }
     keys = [k for k, v in per_seed[int(seeds[0])].items() if isinstance(v, (float, list)) and k != "seconds"]

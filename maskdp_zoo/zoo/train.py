@@ -189,7 +189,8 @@ def model_card(
         [
             f"# {name}",
             "",
-            f"A maskdp-zoo `{cfg.model_type}` checkpoint for the dm-control **{cfg.domain}** domain (multi-task).",
+            f"A maskdp-zoo `{cfg.model_type}` checkpoint for the dm-control **{cfg.domain}** domain "
+            f"({'multi-task' if len(dataset.task_names) > 1 else dataset.task_names[0]}).",
             "",
             "## Training",
             "",
