@@ -1,8 +1,0 @@
-#!/bin/bash
-# Resume quadruped-run TD3 (exploration std 1.0 -> 0.1 over 250k steps, seed 1) from its
-# checkpoint here; run from anywhere, inside the venv of the README's commands.
-cd "$(dirname "$0")/../../.."
-exec maskdp-zoo train-expert --task quadruped-run --steps 1000000 --seed 1 --threads 1 \
-  --exploration-noise-start 1.0 --exploration-noise 0.1 --exploration-decay-steps 250000 \
-  --stop-at-return 600 --snapshot-at 100000,300000,600000 \
-  --run-dir runs/experts/td3-quadruped-run-r2 --export-dir runs/experts/td3-quadruped-run-r2/export --no-progress
