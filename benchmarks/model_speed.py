@@ -213,15 +213,15 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     policy.reset()
     tensors = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)]
 
-    first, length = torch.tensor([q.first]), torch.tensor([len(q)])
+    first = torch.tensor([q.first])
 
-    def forward1():  # the model call closed-loop act makes: the next action's token only
-        with torch.no_grad():
-            policy.model.inpaint(*tensors, length, read_actions=first)
+    def forward1():  # the model call closed-loop act makes: the next action's token only (one
+        with torch.no_grad():  # unpadded query, so no length mask)
+            policy.model.inpaint(*tensors, None, read_actions=first)
 
     def full1():  # the whole inpainting
         with torch.no_grad():
-            policy.model.inpaint(*tensors, length)
+            policy.model.inpaint(*tensors, None)
 
     def full32():  # a batch-32 call decoding every token (open loop's first plan)
         policy.reset()

@@ -13,7 +13,7 @@ from safetensors.torch import load_file, save_file
 
 import maskdp_zoo
 from maskdp_zoo import GPT, GoalGPT, GoalMLP, MaskDP, preset
-from maskdp_zoo.policies.queries import goal_query, history_room, prompt_query
+from maskdp_zoo.policies.queries import goal_query, history_room, pack_queries, prompt_query
 
 WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
 
@@ -438,3 +438,9 @@ def test_queries_of_mixed_lengths_batch_as_if_run_alone(suite_paths):
     for q, plan in zip(queries, together):
         np.testing.assert_allclose(plan, policy._inpaint_queries([q])[0], rtol=0, atol=1e-6)
         assert len(plan) == len(q)
+    # equal lengths batch without a padding mask; the next-action path agrees with each alone
+    assert pack_queries(queries[2:4], 24, policy.config.action_dim)[-1] is None
+    assert pack_queries(queries, 24, policy.config.action_dim)[-1].tolist() == [len(q) for q in queries]
+    for batch in (queries[2:4], queries):
+        for q, action in zip(batch, policy._inpaint_queries(batch, first_only=True)):
+            np.testing.assert_allclose(action, policy._inpaint_queries([q], first_only=True)[0], rtol=0, atol=1e-6)

@@ -155,15 +155,15 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                     + (f", with the batch size {n} of 'observation'" if batched else "")
                 )
         for k, v in obs.items():
-            if not np.all(np.isfinite(v)):
+            if not np.isfinite(v).all():
                 raise ValueError(f"observation[{k!r}] contains NaN or inf")
         if "time_left" in obs and (obs["time_left"] < 0).any():
             raise ValueError(f"observation['time_left'] must be >= 0; got {obs['time_left'].min():g}")
         if "prompt_actions" in obs and (np.abs(obs["prompt_actions"]) > 1 + 1e-6).any():
             raise ValueError("observation['prompt_actions'] lies outside the action space [-1, 1]")
-        mean, std = self.state_mean.cpu().numpy(), self.state_std.cpu().numpy()
+        mean, limit = self.state_mean.cpu().numpy(), MAX_STD * self.state_std.cpu().numpy()
         for k in ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations"):
-            if k in obs and (np.abs(obs[k] - mean) > MAX_STD * std).any():
+            if k in obs and (np.abs(obs[k] - mean) > limit).any():
                 raise ValueError(
                     f"observation[{k!r}] is more than {MAX_STD:.0e} standard deviations from the "
                     f"training data (largest |value| {np.abs(obs[k]).max():.3g}); this model is not "

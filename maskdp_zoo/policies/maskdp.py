@@ -24,7 +24,7 @@ from maskdp_zoo.models.configs import MaskDPConfig
 from maskdp_zoo.models.maskdp import MaskDPModel
 from maskdp_zoo.policies.base import Policy, to_tensor
 from maskdp_zoo.policies.memory import EnvMemory
-from maskdp_zoo.policies.queries import Query, goal_query, history_room, prompt_query
+from maskdp_zoo.policies.queries import Query, goal_query, history_room, pack_queries, prompt_query
 
 
 class MaskDP(Policy):
@@ -94,7 +94,7 @@ class MaskDP(Policy):
     @torch.no_grad()
     def _model_inpaint(self, states, actions, state_mask, action_mask, length, read_actions=None):
         """The model's inpainting on checked numpy inputs (states in the simulator's units)."""
-        s = self.normalize(to_tensor(np.where(state_mask[..., None], states, 0.0)))
+        s = self.normalize(to_tensor(states))  # unknown entries: replaced by zeros in the model
         lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
         read = None if read_actions is None else torch.as_tensor(np.asarray(read_actions), dtype=torch.long)
         return self.model.inpaint(
@@ -108,29 +108,17 @@ class MaskDP(Policy):
         result is what the query gives alone. With `first_only`, each query's action at its
         step `first` alone, [A] (what closed loop executes): the decoder's last block then
         computes that token only, the same action up to float rounding (`tests/test_policies.py`)."""
-        D, A = self.config.obs_dim, self.config.action_dim
-        groups = {0: list(range(len(queries)))} if queries else {}
-        plans: list[np.ndarray] = [None] * len(queries)  # type: ignore[list-item]
-        for idx in groups.values():
-            L = max(len(queries[i]) for i in idx)
-            S, Ac = np.zeros((len(idx), L, D), np.float32), np.zeros((len(idx), L, A), np.float32)
-            sm, am = np.zeros((len(idx), L), bool), np.zeros((len(idx), L), bool)
-            lengths = np.array([len(queries[i]) for i in idx], np.int64)
-            for r, i in enumerate(idx):
-                q, n = queries[i], lengths[r]
-                S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n] = q.states, q.actions, q.state_mask, q.action_mask
-            if first_only:
-                first = np.array([queries[i].first for i in idx], np.int64)
-                _, acts = self._model_inpaint(S, Ac, sm, am, lengths, read_actions=first)
-                known = am[np.arange(len(idx)), first]
-                acts = np.where(known[:, None], Ac[np.arange(len(idx)), first], acts.numpy())
-                for r, i in enumerate(idx):
-                    plans[i] = acts[r]
-                continue
-            _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
-            for r, i in enumerate(idx):
-                plans[i] = acts[r, : lengths[r]]
-        return plans
+        if not queries:
+            return []
+        S, Ac, sm, am, lengths = pack_queries(queries, self.config.obs_dim, self.config.action_dim)
+        rows = np.arange(len(queries))
+        if first_only:
+            first = np.array([q.first for q in queries], np.int64)
+            _, acts = self._model_inpaint(S, Ac, sm, am, lengths, read_actions=first)
+            acts = np.where(am[rows, first][:, None], Ac[rows, first], acts.numpy())
+            return list(acts)
+        _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
+        return [acts[r, : len(q)] for r, q in zip(rows, queries)]
 
     # ------------------------------------------------------------------ acting
     def _query(self, kind: str, obs: dict, i: int, mem: EnvMemory) -> Query:

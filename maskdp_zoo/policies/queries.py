@@ -104,3 +104,24 @@ def prompt_query(state: np.ndarray, prompt_states, prompt_actions, time_left: fl
     q.states[C] = state
     q.first, q.end = C, length
     return q
+
+
+def pack_queries(queries: list[Query], obs_dim: int, action_dim: int):
+    """Stack queries into one batch: states [N, L, D], actions [N, L, A], state and action
+    masks [N, L] and lengths [N], with L the longest query and shorter ones padded at the end
+    (padding unknown). Lengths are None when every query has the full length L: nothing is
+    padded, so the model needs no padding mask."""
+    if len(queries) == 1:  # the batch-1 closed-loop call: no copies
+        q = queries[0]
+        return q.states[None], q.actions[None], q.state_mask[None], q.action_mask[None], None
+    lengths = np.array([len(q) for q in queries], np.int64)
+    N, L = len(queries), int(lengths.max())
+    if (lengths == L).all():
+        stack = [np.stack([getattr(q, f) for q in queries]) for f in ("states", "actions", "state_mask", "action_mask")]
+        return (*stack, None)
+    S, Ac = np.zeros((N, L, obs_dim), np.float32), np.zeros((N, L, action_dim), np.float32)
+    sm, am = np.zeros((N, L), bool), np.zeros((N, L), bool)
+    for r, q in enumerate(queries):
+        n = lengths[r]
+        S[r, :n], Ac[r, :n], sm[r, :n], am[r, :n] = q.states, q.actions, q.state_mask, q.action_mask
+    return S, Ac, sm, am, lengths
