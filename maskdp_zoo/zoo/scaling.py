@@ -112,6 +112,14 @@ def finetune(recipe: ScalingRecipe, model: str, scale: str, progress: bool = Tru
     return {0: source, **steps, recipe.finetune_steps: run_dir / "final"}
 
 
+def distance_cells(out: dict) -> dict:
+    """An `evaluate` result's mean min-L2 distance and the entries it covers, as CSV cells."""
+    return {
+        "distance": round(float(out["summary"]["distance"]["mean"]), 5),
+        "entries": sum(s["episodes"] for s in out["per_seed"].values()),
+    }
+
+
 def score(recipe: ScalingRecipe, model: str, scale: str, along: dict[int, Path]) -> list[dict]:
     """Evaluate each policy of `along` on every task and kind not yet in scores.csv."""
     from maskdp_zoo import evaluate, from_pretrained
@@ -128,15 +136,7 @@ def score(recipe: ScalingRecipe, model: str, scale: str, along: dict[int, Path])
                     continue
                 policy = policy or from_pretrained(policy_dir)
                 out = evaluate(policy, name, kind, seeds=recipe.suite_seeds, limit=recipe.limit, progress=False)
-                row = {
-                    "model": model,
-                    "scale": scale,
-                    "step": step,
-                    "task": name,
-                    "kind": kind,
-                    "distance": round(float(out["summary"]["distance"]["mean"]), 5),
-                    "entries": sum(s["episodes"] for s in out["per_seed"].values()),
-                }
+                row = {"model": model, "scale": scale, "step": step, "task": name, "kind": kind, **distance_cells(out)}
                 append_csv(path, row, SCORE_COLUMNS)
                 rows.append(row)
     return rows
