@@ -114,6 +114,11 @@ class SuiteBackend:
     def observation(self, dm) -> dict:
         return dm.task.get_observation(dm.physics)
 
+    def begin_episode(self, dm) -> None:
+        """What `dm.reset()` does besides the task's initialisation: a fresh step count."""
+        dm._reset_next_step = False
+        dm._step_count = 0
+
     def recycle(self, dm) -> None:
         dm.physics.reset()  # mj_resetData: qpos, qvel, act, ctrl, warm start as the model defines them
         dm.task._random = np.random.RandomState()  # an unseeded generator, as a fresh env's
@@ -253,11 +258,18 @@ class DMControlEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._backend.seed(self._dm, seed)
-        obs, _ = self._shimmy.reset()
-        obs = self._flatten(obs)
         if options.get("physics") is not None:
-            obs = self.set_physics_state(options["physics"])
-        return obs, self._info()
+            # The stored state replaces whatever the task's episode initialisation would place
+            # (Jaco's recompiled model and IK arm placement, quadruped's drop search): only the
+            # episode's bookkeeping starts afresh. Same observations and rollouts as a full
+            # reset followed by the restore (tests/test_envs_api.py), at a fraction of the cost.
+            self._backend.begin_episode(self._dm)
+            gym.Env.reset(self._shimmy, seed=seed)
+            if seed is not None:
+                self._shimmy.np_random = np.random.RandomState(seed=seed)
+            return self.set_physics_state(options["physics"]), self._info()
+        obs, _ = self._shimmy.reset()
+        return self._flatten(obs), self._info()
 
     def step(self, action):
         self._check_open()

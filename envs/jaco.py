@@ -80,6 +80,12 @@ class JacoBackend(SuiteBackend):
         dm._observation_updater.reset(dm._physics_proxy, dm.random_state)
         return dm._observation_updater.get_observation()
 
+    def begin_episode(self, dm) -> None:
+        """What composer's reset does besides recompiling the model and the task's initialisation
+        (the restore's reset context sets the simulator's time, and so the time limit, to 0;
+        `observation` resets the observation updater)."""
+        dm._reset_next_step = False
+
     def recycle(self, dm) -> None:
         dm.physics.reset()
         dm._random_state = np.random.RandomState()

@@ -73,6 +73,36 @@ def test_physics_restore_is_bit_exact_and_replay_reproduces(domain, task):
     np.testing.assert_array_equal(np.stack(first), np.stack(again))
 
 
+@pytest.mark.parametrize("domain,task", [(d, t) for d, t in all_tasks() if t in ("walk", "run", "reach")])
+def test_a_restoring_reset_plays_out_as_a_full_reset_then_the_restore(domain, task):
+    """A reset with a physics state skips the task's episode initialisation (Jaco's model
+    recompilation and IK placement, quadruped's drop search); the whole episode that follows,
+    to its time limit, is the one a full reset followed by `set_physics_state` gives."""
+    source = DMControlEnv(domain, task)
+    source.reset(seed=3)
+    for a in np.random.default_rng(3).uniform(-1, 1, (7, source.action_space.shape[0])):
+        source.step(a.astype(np.float32))
+    state = source.get_physics_state()
+    fast, full = DMControlEnv(domain, task), DMControlEnv(domain, task)
+    for env in (fast, full):  # both mid-episode elsewhere first
+        env.reset(seed=5)
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    obs_fast, info = fast.reset(seed=11, options={"physics": state})
+    full.reset(seed=11)
+    obs_full = full.set_physics_state(state)
+    np.testing.assert_array_equal(obs_fast, obs_full)
+    np.testing.assert_array_equal(info["physics"], state)
+    rng = np.random.default_rng(4)
+    for t in range(task_spec(domain, task).episode_steps):
+        a = rng.uniform(-1, 1, fast.action_space.shape[0]).astype(np.float32)
+        out_fast, out_full = fast.step(a), full.step(a)
+        np.testing.assert_array_equal(out_fast[0], out_full[0])
+        assert out_fast[1:4] == out_full[1:4], t  # reward, terminated, truncated
+        if out_full[3]:
+            break
+    assert t == task_spec(domain, task).episode_steps - 1 and out_fast[3]  # the time limit, at the same step
+
+
 def test_reset_with_same_seed_is_deterministic():
     env = gym.make("maskdp/quadruped-walk-v0")
     a, ia = env.reset(seed=5)
