@@ -325,27 +325,6 @@ _PRESETS = {
         "gpt": dict(width=256, context=64, depth=5, heads=4),
         "offline-td3": dict(width=256, context=4, depth=3, heads=4),  # MaskDP's paper encoder
     },
-    # "large": the zoo's width and acting with the paper's "large" depth, 5 attention layers
-    # (the zoo preset is the "small" one, 3), for the model-size comparison on one domain.
-    "large": {
-        "maskdp": dict(
-            width=64,
-            context=32,
-            encoder_depth=3,
-            decoder_depth=2,
-            heads=4,
-            goal_slack=3,
-            query_window="context",
-            multigoal_slack=5,
-            long_queries="window",
-            goal_history=16,
-            loss="masked",
-        ),
-        "goal-mlp": dict(width=256, depth=6, context=32, multigoal_slack=5),
-        "goal-gpt": dict(width=64, context=32, depth=5, heads=4, multigoal_slack=5),
-        "gpt": dict(width=64, context=32, depth=5, heads=4),
-        "offline-td3": dict(width=64, context=4, depth=3, heads=4),
-    },
     "tiny": {
         "maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),
         "goal-mlp": dict(width=64, depth=2, context=16),
@@ -354,6 +333,16 @@ _PRESETS = {
         "offline-td3": dict(width=32, context=3, depth=1, heads=2),
     },
 }
+# "large": the zoo's preset with the paper's "large" depth, 5 attention layers (the zoo preset is
+# the "small" one, 3), for the model-size comparison on one domain; nothing else differs.
+_LARGE_DEPTHS = {
+    "maskdp": dict(encoder_depth=3, decoder_depth=2),
+    "goal-mlp": dict(depth=6),
+    "goal-gpt": dict(depth=5),
+    "gpt": dict(depth=5),
+    "offline-td3": dict(depth=3),
+}
+_PRESETS["large"] = {m: {**fields, **_LARGE_DEPTHS[m]} for m, fields in _PRESETS["zoo"].items()}
 # every config class `preset` builds: the zoo's four (CONFIG_CLASSES) and the offline-RL finetune
 PRESET_CLASSES = {**CONFIG_CLASSES, "offline-td3": OfflineTD3Config}
 
