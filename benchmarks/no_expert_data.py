@@ -94,7 +94,7 @@ def pretrain(domain: str, steps: int) -> None:
 
 def score(domain: str, limit: int, path: Path) -> None:
     from maskdp_zoo import evaluate, from_pretrained
-    from maskdp_zoo.policies.baselines import RandomPolicy
+    from maskdp_zoo.evaluation import RandomPolicy
     from maskdp_zoo.zoo.scaling import distance_cells
 
     done = {(r["arm"], r["task"], r["kind"]) for r in read_csv(path)}
