@@ -66,6 +66,19 @@ def test_trunks_start_from_the_pretrained_encoder_and_heads_and_targets_are_fres
     assert g.config.init == "gpt" and g.config.depth == from_pretrained("gpt-walker").config.depth
 
 
+def test_the_actor_only_variant_leaves_the_critic_trunk_at_random():
+    src = MaskDP.from_pretrained("maskdp-walker")
+    encoder = src.model.encoder.state_dict()
+    p = OfflineTD3.from_source("maskdp-walker", "walk", pretrained="actor")
+    assert p.config.pretrained == "actor"
+    for trunk, copied in ((p.actor.trunk, True), (p.actor_target.trunk, True), (p.critic.trunk, False)):
+        same = [torch.equal(v, encoder[k]) for k, v in trunk.transformer.state_dict().items() if v.dim() == 2]
+        assert all(same) if copied else not any(same)
+    torch.testing.assert_close(p.critic_target.trunk.state_embed.weight, p.critic.trunk.state_embed.weight)
+    with pytest.raises(ValueError, match="pretrained must be one of"):
+        OfflineTD3.from_source("maskdp-walker", "walk", pretrained="critic")
+
+
 @pytest.mark.parametrize("attention", ["causal", "bidirectional"])
 def test_a_padded_window_gives_what_the_unpadded_window_gives(attention):
     """Right-padding never reaches the output: causal attention cannot look ahead, and

@@ -216,6 +216,7 @@ OBJECTIVES = ("td3", "td3+bc", "bc")
 NETWORKS = ("transformer", "mlp")
 INITS = ("maskdp", "gpt", "scratch")
 ATTENTIONS = ("causal", "bidirectional")
+PRETRAINED_TRUNKS = ("actor+critic", "actor")
 
 
 @dataclass
@@ -238,6 +239,9 @@ class OfflineTD3Config(ModelConfig):
     """"causal": the paper's switch from bidirectional attention; "bidirectional": the trunk
     keeps the attention a MaskDP encoder was pretrained with. Windows end at the current step,
     so neither sees the future; padding is masked out."""
+    pretrained: str = "actor+critic"
+    """Which trunks start from `source`: "actor+critic" (the paper's), or "actor" (the critic's
+    trunk at random, as scratch's). Unused where `init` is "scratch"."""
     objective: str = "td3"
     """"td3": offline TD3; "td3+bc": TD3 with TD3+BC's behaviour-cloning term (Fujimoto & Gu,
     2021); "bc": behaviour cloning of the data's actions, no critic."""
@@ -255,6 +259,7 @@ class OfflineTD3Config(ModelConfig):
             ("init", INITS),
             ("objective", OBJECTIVES),
             ("attention", ATTENTIONS),
+            ("pretrained", PRETRAINED_TRUNKS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}; got {getattr(self, name)!r}")

@@ -90,7 +90,8 @@ class OfflineTD3(Policy):
         )
         policy = cls(config)
         net = src.model.encoder if kind == "maskdp" else src.model.transformer
-        trunks = [policy.actor.trunk] + ([policy.critic.trunk] if policy.critic is not None else [])
+        with_critic = policy.critic is not None and config.pretrained == "actor+critic"
+        trunks = [policy.actor.trunk] + ([policy.critic.trunk] if with_critic else [])
         for trunk in trunks:
             trunk.state_embed.load_state_dict(src.model.state_embed.state_dict())
             trunk.action_embed.load_state_dict(src.model.action_embed.state_dict())

@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc", "maskdp-bidir")
-# maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch)
+METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc", "maskdp-bidir", "maskdp-actor")
+# maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
+# maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -66,6 +67,8 @@ def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int
         return OfflineTD3.from_source(
             f"maskdp-{domain}", task, domain=domain, context=context, attention="bidirectional"
         )
+    if method == "maskdp-actor":
+        return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         return OfflineTD3.from_source(
