@@ -77,7 +77,30 @@ def report(args, tasks) -> dict:
         print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - | - |")
     print()
     print(wide(summary, args.methods))
+    print()
+    print(critic_losses(args, tasks))
     return summary
+
+
+def critic_losses(args, tasks, last: int = 2_000) -> str:
+    """The critics' TD loss over each finished run's last `last` gradient steps (from its
+    log.csv), mean over seeds: how well each trunk fits its TD targets."""
+    methods = [m for m in args.methods if not m.startswith("mlp-bc")]
+    lines = [f"critic TD loss, last {last:,} steps (mean over seeds; seeds in brackets)", ""]
+    lines += ["| task | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    for domain, task in tasks:
+        cells = []
+        for m in methods:
+            per_seed = []
+            for seed in args.seeds:
+                rows = read_csv(run_dir_of(args.results_root, domain, task, m, seed) / "log.csv")
+                end = max((int(r["step"]) for r in rows), default=0)
+                vals = [float(r["critic_loss"]) for r in rows if int(r["step"]) > end - last and r.get("critic_loss")]
+                if vals:
+                    per_seed.append(np.mean(vals))
+            cells.append(f"{np.mean(per_seed):.3f} ({len(per_seed)})" if per_seed else "")
+        lines.append(f"| {domain}-{task} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def wide(summary: dict, methods) -> str:
