@@ -161,7 +161,7 @@ def _check_fields(what: str, config) -> None:
 
 # Fields this version added, with the value every checkpoint saved before them implies (the
 # only behaviour the code had then): such a checkpoint loads with that value.
-ADDED_FIELDS = {"attention": "causal"}
+ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic"}
 
 # Fields older checkpoints have that this version dropped, with the only value it still
 # supports: a checkpoint that used another value cannot be loaded faithfully.
