@@ -84,13 +84,11 @@ def report(args, tasks) -> dict:
 
 def critic_losses(args, tasks, last: int = 2_000) -> str:
     """The critics' TD loss over each finished run's last `last` gradient steps (from its
-    log.csv), mean over seeds: how well each trunk fits its TD targets."""
-    methods = [m for m in args.methods if not m.startswith("mlp-bc")]
-    lines = [f"critic TD loss, last {last:,} steps (mean over seeds; seeds in brackets)", ""]
-    lines += ["| task | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    log.csv), mean over seeds: how well each trunk fits its TD targets. Methods that log no
+    critic loss (BC) get no column."""
+    table = {}  # (task, method) -> cell
     for domain, task in tasks:
-        cells = []
-        for m in methods:
+        for m in args.methods:
             per_seed = []
             for seed in args.seeds:
                 rows = read_csv(run_dir_of(args.results_root, domain, task, m, seed) / "log.csv")
@@ -98,7 +96,13 @@ def critic_losses(args, tasks, last: int = 2_000) -> str:
                 vals = [float(r["critic_loss"]) for r in rows if int(r["step"]) > end - last and r.get("critic_loss")]
                 if vals:
                     per_seed.append(np.mean(vals))
-            cells.append(f"{np.mean(per_seed):.3f} ({len(per_seed)})" if per_seed else "")
+            if per_seed:
+                table[f"{domain}-{task}", m] = f"{np.mean(per_seed):.3f} ({len(per_seed)})"
+    methods = [m for m in args.methods if any(key[1] == m for key in table)]
+    lines = [f"critic TD loss, last {last:,} steps (mean over seeds; seeds in brackets)", ""]
+    lines += ["| task | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
+    for domain, task in tasks:
+        cells = [table.get((f"{domain}-{task}", m), "") for m in methods]
         lines.append(f"| {domain}-{task} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -263,11 +263,12 @@ class DMControlEnv(gym.Env):
             # (Jaco's recompiled model and IK arm placement, quadruped's drop search): only the
             # episode's bookkeeping starts afresh. Same observations and rollouts as a full
             # reset followed by the restore (tests/test_envs_api.py), at a fraction of the cost.
+            # The state was written and checked above; nothing since has touched the simulator.
             self._backend.begin_episode(self._dm)
             gym.Env.reset(self._shimmy, seed=seed)
             if seed is not None:
                 self._shimmy.np_random = np.random.RandomState(seed=seed)
-            return self.set_physics_state(options["physics"]), self._info()
+            return self._flatten(self._backend.observation(self._dm)), self._info()
         obs, _ = self._shimmy.reset()
         return self._flatten(obs), self._info()
 
