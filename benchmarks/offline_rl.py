@@ -9,9 +9,16 @@ batch, over seeds, with the committed expert's return and the data's own beside 
 
 Every run is `maskdp_zoo.zoo.finetune.finetune` (resumable; see `maskdp-zoo finetune`): it trains
 in runs/offline/<domain>-<task>/<method>/seed-<s>/ and writes its returns (and, finished, its
-log) to the same path under results/offline/, which is all the report reads. The report lists, per task and method, the
-return at the last step every finished seed reached (mean ± std over seeds, and the seeds
-counted), and draws one learning-curve panel per task to --out.
+log and recipe.json) to the same path under results/offline/, which is all the report reads.
+One results root holds one recipe: the default window is one step (--context 1, the official
+code's); the four-step grid lives in results/offline-context4/:
+
+    python benchmarks/offline_rl.py --report-only --context 4 --results-root results/offline-context4 \
+        --methods maskdp maskdp-bidir maskdp-actor gpt scratch --out docs/offline_rl/context4
+
+The report lists, per task and method, the return at the last step every finished seed
+reached (mean ± std over seeds, and the seeds counted), and draws one learning-curve panel
+per task to --out.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ import numpy as np
 from maskdp_zoo.data import read_metadata
 from maskdp_zoo.data.recipes import dataset_dir
 from maskdp_zoo.fileio import read_csv
-from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, finetune, load_data, run_dir_of
+from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, check_recipe, finetune, load_data, run_dir_of
 
 
 def grid(tasks, methods, seeds):
@@ -33,22 +40,25 @@ def grid(tasks, methods, seeds):
     return [(seed, task, method) for seed in seeds for task in tasks for method in methods]
 
 
-def curves(results_root, domain, task, method, seeds):
+def curves(results_root, domain, task, method, seeds, recipe):
     out = {}
     for seed in seeds:
-        rows = read_csv(run_dir_of(results_root, domain, task, method, seed) / "returns.csv")
+        where = run_dir_of(results_root, domain, task, method, seed)
+        check_recipe(where, method, recipe)  # a root measured with another window is refused, not mislabelled
+        rows = read_csv(where / "returns.csv")
         if rows:
             out[seed] = {int(r["step"]): (float(r["mean_return"]), float(r["std_return"])) for r in rows}
     return out
 
 
 def report(args, tasks) -> dict:
+    recipe = FinetuneRecipe(args.steps, args.batch_size, args.eval_every, args.episodes, args.context)
     summary = {}
     for domain, task in tasks:
         meta = read_metadata(dataset_dir(domain, task, "exploratory", args.data_root))  # {} before it is built
         rows = {}
         for method in args.methods:
-            c = curves(args.results_root, domain, task, method, args.seeds)
+            c = curves(args.results_root, domain, task, method, args.seeds, recipe)
             if not c:
                 continue
             step = min(max(v) for v in c.values())  # the last step every seed reached
@@ -169,7 +179,7 @@ def main():
     p.add_argument("--batch-size", type=int, default=d.batch_size)
     p.add_argument("--eval-every", type=int, default=d.eval_every)
     p.add_argument("--episodes", type=int, default=d.episodes)
-    p.add_argument("--context", type=int, default=d.context)
+    p.add_argument("--context", type=int, default=d.context, help=f"transformer window in steps (default {d.context})")
     p.add_argument("--run-root", default="runs/offline", help="training state (removable once a run is finished)")
     p.add_argument("--results-root", default="results/offline", help="each run's returns.csv and log.csv")
     p.add_argument("--data-root", default=None)

@@ -14,8 +14,9 @@ from maskdp_zoo.hub import bundled_dir
 BUNDLED = sorted(p.name for p in bundled_dir().glob("*-td3-walker-*") if (p / "config.json").exists())
 
 
-def test_the_walker_run_actors_are_bundled():
-    assert {"maskdp-td3-walker-run", "gpt-td3-walker-run", "scratch-td3-walker-run"} <= set(BUNDLED)
+def test_every_method_and_walker_task_has_a_bundled_actor():
+    want = {f"{m}-td3-walker-{t}" for m in ("maskdp", "gpt", "scratch") for t in ("stand", "walk", "run")}
+    assert want <= set(BUNDLED)
 
 
 @pytest.mark.parametrize("name", BUNDLED)

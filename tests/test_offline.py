@@ -79,11 +79,40 @@ def test_the_actor_only_variant_leaves_the_critic_trunk_at_random():
         OfflineTD3.from_source("maskdp-walker", "walk", pretrained="critic")
 
 
+def test_the_decoder_trunk_reads_the_action_maskdp_inpaints(tmp_path):
+    """With MaskDP's own action head on it, the decoder variant's actor is MaskDP inpainting
+    the last step's action from the window's states: bidirectional over a full window, and
+    causal over the default one-step window, where the two attentions agree."""
+    src = MaskDP.from_pretrained("maskdp-walker")
+    depth = src.config.decoder_depth
+    torch.manual_seed(0)
+    states, none = torch.randn(2, 3, 24), torch.zeros(2, 3, dtype=torch.bool)
+    for fields, T in ((dict(context=3, attention="bidirectional"), 3), ({}, 1)):
+        p = OfflineTD3.from_source("maskdp-walker", "walk", decoder_blocks=depth, **fields)
+        assert p.config.decoder_blocks == depth and p.critic.trunk.decoder is not None
+        p.actor.head.load_state_dict(src.model.action_head.state_dict())
+        s = states[:, -T:]
+        with torch.no_grad():
+            _, inpainted = src.model.inpaint(s, torch.zeros(2, T, 6), ~none[:, :T], none[:, :T])
+            torch.testing.assert_close(p.actor(s, torch.full((2,), T)), inpainted[:, -1])
+    p.save_pretrained(tmp_path / "dec")
+    back = from_pretrained(tmp_path / "dec")
+    with torch.no_grad():
+        torch.testing.assert_close(back.actor(states[:, -1:], torch.ones(2, dtype=torch.long)), inpainted[:, -1])
+    with pytest.raises(ValueError, match="only a MaskDP source's own decoder"):
+        OfflineTD3.from_source("gpt-walker", "walk", decoder_blocks=1)
+    with pytest.raises(ValueError, match="only a MaskDP source's own decoder"):
+        OfflineTD3.from_source("maskdp-walker", "walk", decoder_blocks=depth + 1)
+
+
+@pytest.mark.parametrize("decoder", [False, True])
 @pytest.mark.parametrize("attention", ["causal", "bidirectional"])
-def test_a_padded_window_gives_what_the_unpadded_window_gives(attention):
+def test_a_padded_window_gives_what_the_unpadded_window_gives(attention, decoder):
     """Right-padding never reaches the output: causal attention cannot look ahead, and
-    bidirectional attention (the variant that keeps MaskDP's pretrained attention) masks it."""
-    p = OfflineTD3.from_source("maskdp-walker", "walk", attention=attention)
+    bidirectional attention (the variant that keeps MaskDP's pretrained attention) masks it,
+    in the encoder and, where there is one, in the decoder."""
+    depth = MaskDP.from_pretrained("maskdp-walker").config.decoder_depth if decoder else 0
+    p = OfflineTD3.from_source("maskdp-walker", "walk", attention=attention, context=4, decoder_blocks=depth)
     assert p.actor.trunk.causal == (attention == "causal")
     torch.manual_seed(0)
     states, actions = torch.randn(1, 4, 24), torch.rand(1, 4, 6) * 2 - 1
@@ -260,3 +289,7 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     assert dtypes == {"torch.float16" if measured["dtype"] == "fp16" else "torch.float32"}
     with pytest.raises(ValueError, match="unknown offline-RL method"):
         finetune("cql", "walker", "walk", 0, recipe, **kw)
+    wider = FinetuneRecipe(steps=20, batch_size=16, eval_every=10, episodes=2, context=3)
+    with pytest.raises(ValueError, match="another recipe \\(context 2 there, 3 asked\\)"):
+        finetune("scratch", "walker", "walk", 0, wider, **kw)  # one results root never mixes windows
+    assert csv.read_text() == before

@@ -9,6 +9,10 @@ causal attention mask."
   copied from a pretrained MaskDP encoder or GPT.
 - `TransformerActor`: the last `context` states (state tokens at their interleaved positions
   0, 2, 4, ..., where MaskDP's encoder saw them) -> the action for the last state.
+- With `decoder_blocks` > 0 the trunk goes on through MaskDP's decoder as MaskDP inpaints: the
+  encoded tokens are projected, the unknown actions are the mask token, positions are added
+  again, and the decoder's blocks run. The actor then reads the last step's action slot, where
+  MaskDP's own action head would read the inpainted action.
 - `TransformerCritic`: the last `context` (state, action) pairs, interleaved -> Q1, Q2 of the
   last pair, read from the last action token; one trunk, two heads.
 - `MLPActor`, `MLPCritic`: TD3's 2x256 MLPs on the last state (and action).
@@ -50,6 +54,7 @@ class Trunk(nn.Module):
         heads: int,
         init: str,
         causal: bool = True,
+        decoder_blocks: int = 0,
     ):
         super().__init__()
         self.causal = causal
@@ -57,22 +62,37 @@ class Trunk(nn.Module):
         self.action_embed = nn.Linear(action_dim, width)
         self.register_buffer("pos_table", sincos_table(2 * context, width) * POS_SCALES[init], persistent=False)
         self.transformer = Transformer(width, depth, heads)
+        self.decoder = None
+        if decoder_blocks:  # MaskDP's decoder, named as in MaskDPModel
+            self.mask_token = nn.Parameter(torch.zeros(1, 1, width))
+            self.decoder_state_proj = nn.Linear(width, width)
+            self.decoder_action_proj = nn.Linear(width, width)
+            self.decoder = Transformer(width, decoder_blocks, heads)
 
-    def _encode(self, x: torch.Tensor, valid_tokens: torch.Tensor) -> torch.Tensor:
+    def _run(self, net: Transformer, x: torch.Tensor, valid_tokens: torch.Tensor) -> torch.Tensor:
         if self.causal:  # every valid token is blind to the padding after it
-            return self.transformer(x, causal=True)
-        return self.transformer(x, attn_mask=key_mask(valid_tokens, x.shape[1]))
+            return net(x, causal=True)
+        return net(x, attn_mask=key_mask(valid_tokens, x.shape[1]))
+
+    def _decode(self, s_tok: torch.Tensor, a_tok: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
+        return self._run(self.decoder, x + self.pos_table[: x.shape[1]], 2 * lengths)
 
     def states_only(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-        """states [B, T, D] (right-padded to lengths [B]) -> features [B, T, W]."""
+        """states [B, T, D] (right-padded to lengths [B]) -> the features of each row's last
+        step [B, W]: its state token's, or, through the decoder, its (masked) action slot's."""
         x = self.state_embed(states) + self.pos_table[0 : 2 * states.shape[1] : 2]
-        return self._encode(x, lengths)
+        h = self._run(self.transformer, x, lengths)
+        if self.decoder is None:
+            return last_valid(h, lengths - 1)
+        return last_valid(self._decode(h, self.mask_token.to(h.dtype).expand_as(h), lengths), 2 * lengths - 1)
 
     def interleaved(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """states [B, T, D], actions [B, T, A] (right-padded to lengths [B]) -> features
         [B, 2T, W], s0 a0 s1 a1 ..."""
         x = interleave(self.state_embed(states), self.action_embed(actions))
-        return self._encode(x + self.pos_table[: x.shape[1]], 2 * lengths)
+        h = self._run(self.transformer, x + self.pos_table[: x.shape[1]], 2 * lengths)
+        return h if self.decoder is None else self._decode(h[:, 0::2], h[:, 1::2], lengths)
 
 
 class TransformerActor(nn.Module):
@@ -84,7 +104,7 @@ class TransformerActor(nn.Module):
 
     def forward(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """states [B, T, D] (right-padded), lengths [B] -> actions [B, A] in [-1, 1]."""
-        return self.head(last_valid(self.trunk.states_only(states, lengths), lengths - 1))
+        return self.head(self.trunk.states_only(states, lengths))
 
 
 class TransformerCritic(nn.Module):
@@ -133,7 +153,8 @@ def build(cfg) -> tuple[nn.Module, nn.Module | None]:
         return MLPActor(D, A, W), MLPCritic(D, A, W) if with_critic else None
 
     def trunk() -> Trunk:
-        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init, causal=cfg.attention == "causal")
+        causal = cfg.attention == "causal"
+        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init, causal, cfg.decoder_blocks)
         init_weights(t)
         return t
 

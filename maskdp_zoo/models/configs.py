@@ -161,7 +161,7 @@ def _check_fields(what: str, config) -> None:
 
 # Fields this version added, with the value every checkpoint saved before them implies (the
 # only behaviour the code had then): such a checkpoint loads with that value.
-ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic"}
+ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic", "decoder_blocks": 0}
 
 # Fields older checkpoints have that this version dropped, with the only value it still
 # supports: a checkpoint that used another value cannot be loaded faithfully.
@@ -232,13 +232,16 @@ class OfflineTD3Config(ModelConfig):
     network: str = "transformer"
     init: str = "scratch"
     source: str = ""  # the pretrained checkpoint the trunks started from ("" for scratch and MLPs)
-    context: int = 4
+    context: int = 1  # steps in each window; 1, the official code's, returned the most (docs/offline_rl.md)
     width: int = 64
     depth: int = 2
     attention: str = "causal"
     """"causal": the paper's switch from bidirectional attention; "bidirectional": the trunk
     keeps the attention a MaskDP encoder was pretrained with. Windows end at the current step,
     so neither sees the future; padding is masked out."""
+    decoder_blocks: int = 0
+    """0: the trunk is the encoder (MaskDP's, or GPT's transformer), the paper's; > 0: MaskDP's
+    decoder blocks follow it, and the actor reads the action slot MaskDP inpaints."""
     pretrained: str = "actor+critic"
     """Which trunks start from `source`: "actor+critic" (the paper's), or "actor" (the critic's
     trunk at random, as scratch's). Unused where `init` is "scratch"."""
@@ -268,6 +271,8 @@ class OfflineTD3Config(ModelConfig):
                 f"an MLP actor-critic starts from scratch with context 1; got init={self.init!r}, "
                 f"context={self.context}"
             )
+        if self.decoder_blocks < 0 or (self.decoder_blocks and self.network != "transformer"):
+            raise ValueError(f"decoder_blocks must be >= 0, and 0 for an MLP; got {self.decoder_blocks}")
         if not 0.0 < self.discount <= 1.0 or not 0.0 < self.tau <= 1.0:
             raise ValueError(f"discount and tau must lie in (0, 1]; got {self.discount}, {self.tau}")
         if self.policy_delay < 1 or self.policy_noise < 0 or self.noise_clip < 0 or self.bc_alpha < 0:
@@ -311,7 +316,7 @@ _PRESETS = {
         "goal-mlp": dict(width=256, depth=4, context=32, multigoal_slack=5),
         "goal-gpt": dict(width=64, context=32, depth=3, heads=4, multigoal_slack=5),
         "gpt": dict(width=64, context=32, depth=3, heads=4),
-        "offline-td3": dict(width=64, context=4, depth=2, heads=4),  # MaskDP's zoo encoder
+        "offline-td3": dict(width=64, context=1, depth=2, heads=4),  # MaskDP's zoo encoder
     },
     "paper": {
         "maskdp": dict(
@@ -328,7 +333,7 @@ _PRESETS = {
         "goal-mlp": dict(width=1024, depth=5, context=64, multigoal_slack=5),
         "goal-gpt": dict(width=256, context=64, depth=5, heads=4, multigoal_slack=5),
         "gpt": dict(width=256, context=64, depth=5, heads=4),
-        "offline-td3": dict(width=256, context=4, depth=3, heads=4),  # MaskDP's paper encoder
+        "offline-td3": dict(width=256, context=1, depth=3, heads=4),  # MaskDP's paper encoder
     },
     "tiny": {
         "maskdp": dict(width=32, context=16, encoder_depth=1, decoder_depth=1, heads=2),

@@ -50,7 +50,9 @@ class OfflineTD3(Policy):
         encoder of a pretrained MaskDP (``"maskdp-walker"``, a path, ...) or the transformer of
         a pretrained GPT, with its width, heads, depth and state statistics; ``source=None``
         gives the same architecture at random (``domain`` then names the dims, and `fields`
-        may set width/depth/heads). Heads are new. `fields`: other `OfflineTD3Config` fields."""
+        may set width/depth/heads). Heads are new. `fields`: other `OfflineTD3Config` fields;
+        ``decoder_blocks=`` the MaskDP source's decoder depth also copies its decoder (and mask
+        token) after the encoder."""
         from maskdp_envs.tasks import task_spec
         from maskdp_zoo.policies import from_pretrained
 
@@ -72,9 +74,15 @@ class OfflineTD3(Policy):
         c = src.config
         if domain is not None and domain != c.domain:
             raise ValueError(f"{source} was pretrained on {c.domain}, not {domain}")
-        context = fields.pop("context", 4)
+        context = fields.pop("context", OfflineTD3Config.context)
         if context > c.context:
             raise ValueError(f"context {context} exceeds the {c.context} steps {source} was pretrained on")
+        decoder = fields.get("decoder_blocks", 0)
+        if decoder and decoder != (c.decoder_depth if kind == "maskdp" else 0):
+            raise ValueError(
+                f"decoder_blocks {decoder}: only a MaskDP source's own decoder can follow its encoder "
+                f"({source} is a {kind}" + (f" with {c.decoder_depth} decoder blocks)" if kind == "maskdp" else ")")
+            )
         config = OfflineTD3Config(
             domain=c.domain,
             task=task,
@@ -96,6 +104,10 @@ class OfflineTD3(Policy):
             trunk.state_embed.load_state_dict(src.model.state_embed.state_dict())
             trunk.action_embed.load_state_dict(src.model.action_embed.state_dict())
             trunk.transformer.load_state_dict(net.state_dict())
+            if trunk.decoder is not None:
+                for part in ("decoder", "decoder_state_proj", "decoder_action_proj"):
+                    getattr(trunk, part).load_state_dict(getattr(src.model, part).state_dict())
+                trunk.mask_token.data.copy_(src.model.mask_token)
         policy.state_mean.copy_(src.state_mean)
         policy.state_std.copy_(src.state_std)
         policy.sync_targets()

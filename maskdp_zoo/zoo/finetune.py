@@ -25,9 +25,21 @@ from pathlib import Path
 
 import numpy as np
 
-METHODS = ("maskdp", "gpt", "scratch", "mlp-td3", "mlp-td3+bc", "mlp-bc", "maskdp-bidir", "maskdp-actor")
+METHODS = (
+    "maskdp",
+    "gpt",
+    "scratch",
+    "mlp-td3",
+    "mlp-td3+bc",
+    "mlp-bc",
+    "maskdp-bidir",
+    "maskdp-actor",
+    "maskdp-decoder",
+)
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
-# maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random
+# maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
+# maskdp-decoder: the trunks are MaskDP's encoder and decoder (GPT's depth), the actor reading the
+# action slot MaskDP inpaints
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -38,7 +50,7 @@ class FinetuneRecipe:
     batch_size: int = 64
     eval_every: int = 5_000
     episodes: int = 10
-    context: int = 4
+    context: int = 1  # the official code's window (attn_length 1); see docs/offline_rl.md
 
     def check(self) -> "FinetuneRecipe":
         for k, v in asdict(self).items():
@@ -52,7 +64,7 @@ def check_method(method: str) -> None:
         raise ValueError(f"unknown offline-RL method {method!r}; expected one of {list(METHODS)}")
 
 
-def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int = 0):
+def make_policy(method: str, domain: str, task: str, context: int = 1, seed: int = 0):
     """The untrained policy of `method` (heads and scratch trunks initialised from `seed`)."""
     import torch
 
@@ -69,6 +81,9 @@ def make_policy(method: str, domain: str, task: str, context: int = 4, seed: int
         )
     if method == "maskdp-actor":
         return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
+    if method == "maskdp-decoder":
+        depth = json.loads(_bundled(f"maskdp-{domain}").read_text())["decoder_depth"]
+        return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, decoder_blocks=depth)
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         return OfflineTD3.from_source(
@@ -102,6 +117,35 @@ def _bundled(name: str) -> Path:
     from maskdp_zoo.hub import bundled_dir
 
     return bundled_dir() / name / "config.json"
+
+
+RECIPE_FILE = "recipe.json"
+
+
+def defining(method: str, recipe: FinetuneRecipe) -> dict:
+    """The recipe fields that change a run's returns (an MLP's window is always one step);
+    steps and eval_every only lengthen or thin the curve."""
+    return {
+        "batch_size": recipe.batch_size,
+        "episodes": recipe.episodes,
+        "context": 1 if method.startswith("mlp") else recipe.context,
+    }
+
+
+def check_recipe(results_dir: Path, method: str, recipe: FinetuneRecipe) -> None:
+    """Refuse to extend or reuse results measured with another recipe (the results directory
+    records its recipe in recipe.json), so that one results root never mixes, say, windows."""
+    path = Path(results_dir) / RECIPE_FILE
+    if not path.exists():
+        return
+    stored, wanted = json.loads(path.read_text()), defining(method, recipe)
+    differ = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
+    if differ:
+        what = ", ".join(f"{k} {a} there, {b} asked" for k, (a, b) in differ.items())
+        raise ValueError(
+            f"{results_dir} holds results of another recipe ({what}); pass the same recipe, or another "
+            "results root (--results-root) and run root (--run-root)"
+        )
 
 
 def run_dir_of(run_root, domain: str, task: str, method: str, seed: int) -> Path:
@@ -147,6 +191,7 @@ def finetune(
     check_method(method)  # before any data is read
     run_dir = run_dir_of(run_root, domain, task, method, seed)
     csv = run_dir_of(results_root, domain, task, method, seed) / "returns.csv"
+    check_recipe(csv.parent, method, recipe)
     snapshots = list(range(recipe.eval_every, recipe.steps + 1, recipe.eval_every))
     done = {int(r["step"]) for r in read_csv(csv)} if csv.exists() else set()
     if done >= {0, *snapshots}:  # finished and evaluated: neither data nor a new model is needed
@@ -158,6 +203,8 @@ def finetune(
         dataset, meta = load_data(domain, task, data_root)
     else:
         meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
+    csv.parent.mkdir(parents=True, exist_ok=True)  # the data is there: this root now holds this recipe
+    atomic_write_text(csv.parent / RECIPE_FILE, json.dumps(defining(method, recipe), indent=1) + "\n")
     policy = make_policy(method, domain, task, recipe.context, seed)
     policy.fit(
         dataset,
@@ -170,7 +217,6 @@ def finetune(
         snapshot_at=snapshots,
         progress=progress,
     )
-    csv.parent.mkdir(parents=True, exist_ok=True)
     for step in [0, *snapshots]:
         if step in done:
             continue
