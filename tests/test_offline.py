@@ -293,3 +293,6 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     with pytest.raises(ValueError, match="another recipe \\(context 2 there, 3 asked\\)"):
         finetune("scratch", "walker", "walk", 0, wider, **kw)  # one results root never mixes windows
     assert csv.read_text() == before
+    (csv.parent / "recipe.json").write_text('{"batch_size": 16, "epis')  # truncated
+    with pytest.raises(ValueError, match="recipe.json is not valid JSON"):
+        finetune("scratch", "walker", "walk", 0, recipe, **kw)

@@ -64,7 +64,7 @@ def check_method(method: str) -> None:
         raise ValueError(f"unknown offline-RL method {method!r}; expected one of {list(METHODS)}")
 
 
-def make_policy(method: str, domain: str, task: str, context: int = 1, seed: int = 0):
+def make_policy(method: str, domain: str, task: str, context: int = FinetuneRecipe.context, seed: int = 0):
     """The untrained policy of `method` (heads and scratch trunks initialised from `seed`)."""
     import torch
 
@@ -138,7 +138,11 @@ def check_recipe(results_dir: Path, method: str, recipe: FinetuneRecipe) -> None
     path = Path(results_dir) / RECIPE_FILE
     if not path.exists():
         return
-    stored, wanted = json.loads(path.read_text()), defining(method, recipe)
+    try:
+        stored = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is not valid JSON ({e}); it records the recipe its results were measured with") from e
+    wanted = defining(method, recipe)
     differ = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
     if differ:
         what = ", ".join(f"{k} {a} there, {b} asked" for k, (a, b) in differ.items())
