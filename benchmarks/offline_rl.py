@@ -31,6 +31,7 @@ import numpy as np
 
 from maskdp_zoo.data import read_metadata
 from maskdp_zoo.data.recipes import dataset_dir
+from maskdp_zoo.evaluation.stats import improvement_ci, interval_summary, probability_of_improvement
 from maskdp_zoo.fileio import read_csv
 from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, check_recipe, finetune, load_data, run_dir_of
 
@@ -88,8 +89,44 @@ def report(args, tasks) -> dict:
     print()
     print(wide(summary, args.methods))
     print()
+    print(aggregate(summary, args.methods))
+    print()
     print(critic_losses(args, tasks))
     return summary
+
+
+def aggregate(summary: dict, methods, against=("scratch", "gpt")) -> str:
+    """Every task at once, as rliable scores agents: each finished run's final return over the
+    expert's, pooled over tasks and seeds; the IQM and mean with 95% stratified-bootstrap
+    intervals (strata: the tasks), and the probability that a run of the method beats a run of
+    scratch or GPT on the same task (0.5: neither ahead). Methods missing a task are left out."""
+    tasks = [s for s in summary.values() if s["methods"] and s["expert_return"]]
+    finals = {}
+    for m in methods:
+        if tasks and all(m in s["methods"] for s in tasks):
+            finals[m] = [
+                np.array([c[s["methods"][m]["step"]] for c in s["methods"][m]["curves"].values()]) / s["expert_return"]
+                for s in tasks
+            ]
+    ref = [a for a in against if a in finals]
+    lines = [
+        "all tasks: each run's final return over the expert's (IQM and mean over tasks x seeds, 95% "
+        "stratified-bootstrap intervals; P(> m): chance a run beats one of m on the same task)",
+        "",
+        "| " + " | ".join(["method", "runs", "IQM", "mean"] + [f"P(> {a})" for a in ref]) + " |",
+        "|---|---|---|---|" + "---|" * len(ref),
+    ]
+    for m, strata in finals.items():
+        ivs = interval_summary(strata)
+        cells = [f"{ivs[k]['value']:.3f} [{ivs[k]['ci95'][0]:.3f}, {ivs[k]['ci95'][1]:.3f}]" for k in ("iqm", "mean")]
+        for a in ref:
+            if a == m:
+                cells.append("")
+                continue
+            low, high = improvement_ci(strata, finals[a])
+            cells.append(f"{probability_of_improvement(strata, finals[a]):.2f} [{low:.2f}, {high:.2f}]")
+        lines.append(f"| {m} | {ivs['scores']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def critic_losses(args, tasks, last: int = 2_000) -> str:

@@ -166,6 +166,23 @@ def test_iqm_and_stratified_bootstrap_intervals():
         bootstrap_ci([np.zeros(3), np.array([])], np.mean)
 
 
+def test_probability_of_improvement_is_mann_whitney_per_stratum():
+    from maskdp_zoo.evaluation.stats import improvement_ci, probability_of_improvement
+
+    # task 1: every x beats every y (1.0); task 2: no pair wins and one of the four ties (0.125)
+    x, y = [np.array([3.0, 4.0]), np.array([1.0, 2.0])], [np.array([1.0, 2.0]), np.array([2.0, 5.0])]
+    assert probability_of_improvement(x, y) == pytest.approx((1.0 + 0.125) / 2)
+    assert probability_of_improvement(y, x) == pytest.approx(1.0 - (1.0 + 0.125) / 2)  # the two sides sum to 1
+    assert probability_of_improvement(x, x) == 0.5
+    low, high = improvement_ci(x, y, reps=200)
+    assert (low, high) == improvement_ci(x, y, reps=200)  # seeded
+    assert 0.0 <= low <= probability_of_improvement(x, y) <= high <= 1.0 and low < high
+    with pytest.raises(ValueError, match="same, non-zero number of strata"):
+        probability_of_improvement(x, y[:1])
+    with pytest.raises(ValueError, match="at least one score on each side"):
+        probability_of_improvement([np.array([])], [np.array([1.0])])
+
+
 def _scored(task, method, seeds_scores, kind="goal"):
     """A result as `evaluate` returns it, from per-seed entry scores."""
     from maskdp_zoo.evaluation.stats import interval_summary

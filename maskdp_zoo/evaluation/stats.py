@@ -52,3 +52,34 @@ def interval_summary(strata) -> dict:
         "scores": int(pooled.size),
         "bootstrap": {"reps": BOOTSTRAP_REPS, "seed": BOOTSTRAP_SEED, "strata": "suite seeds"},
     }
+
+
+def probability_of_improvement(x_strata, y_strata) -> float:
+    """P(X > Y): for each stratum (a task), the chance that a run of X scores above a run of Y
+    (ties count half; the Mann-Whitney U statistic over the pair's runs), averaged over the
+    strata. rliable's probability of improvement; 0.5 means neither is ahead."""
+    if len(x_strata) != len(y_strata) or not x_strata:
+        raise ValueError(f"need the same, non-zero number of strata; got {len(x_strata)} and {len(y_strata)}")
+    out = []
+    for x, y in zip(x_strata, y_strata):
+        x, y = np.asarray(x, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
+        if x.size == 0 or y.size == 0:
+            raise ValueError("every stratum needs at least one score on each side")
+        out.append(float(((x[:, None] > y[None]) + 0.5 * (x[:, None] == y[None])).mean()))
+    return float(np.mean(out))
+
+
+def improvement_ci(x_strata, y_strata, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED, level: float = 0.95):
+    """(low, high) of `probability_of_improvement`, resampling each side's runs within each
+    stratum."""
+    rng = np.random.default_rng(seed)
+    xs = [np.asarray(s, dtype=np.float64).ravel() for s in x_strata]
+    ys = [np.asarray(s, dtype=np.float64).ravel() for s in y_strata]
+    values = np.empty(reps)
+    for r in range(reps):
+        values[r] = probability_of_improvement(
+            [s[rng.integers(0, s.size, s.size)] for s in xs], [s[rng.integers(0, s.size, s.size)] for s in ys]
+        )
+    tail = (1.0 - level) / 2.0
+    low, high = np.quantile(values, [tail, 1.0 - tail])
+    return float(low), float(high)
