@@ -364,3 +364,72 @@ def test_training_episodes_can_be_cut_shorter_than_evaluation_episodes(tmp_path)
     assert TD3Config(**cfg).check().training_episode_steps() == 50 and TD3Config().training_episode_steps() == 1000
     with pytest.raises(ValueError, match="train_episode_steps must be >= 1"):
         TD3Config(train_episode_steps=0).check()
+
+
+def test_training_can_start_only_upside_down_quadrupeds(tmp_path):
+    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data.record import EpisodeRecorder
+    from maskdp_zoo.experts.export import QUADRUPED_UPRIGHT
+
+    cfg = {**TINY, "train_episode_steps": 30, "train_starts": "upside-down", "learning_starts": 100}
+    run = _run(tmp_path, task="quadruped-walk", steps=300)
+    result = train(run, cfg, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "episodes"))
+    episodes = read_episodes(tmp_path / "episodes")
+    assert len(episodes) == 10 and result.episodes == 10
+    assert all(e["observation"][0][QUADRUPED_UPRIGHT] <= 0.0 for e in episodes)  # every start upside down
+    # the redraws are deterministic: a second run starts its episodes from the same states
+    train(
+        _run(tmp_path / "b", task="quadruped-walk", steps=300),
+        cfg,
+        log=lambda s: None,
+        recorder=EpisodeRecorder(tmp_path / "again"),
+    )
+    again = read_episodes(tmp_path / "again")
+    assert [e["observation"][0].tolist() for e in again] == [e["observation"][0].tolist() for e in episodes]
+    with pytest.raises(ValueError, match="train_starts must be one of"):
+        TD3Config(train_starts="sideways").check()
+    with pytest.raises(ValueError, match="is for quadruped"):
+        train(_run(tmp_path / "w"), {**TINY, "train_starts": "upside-down"}, log=lambda s: None)
+
+
+def test_a_righting_actor_acts_where_the_torso_is_upside_down(tmp_path, capsys):
+    from maskdp_zoo.cli import main
+    from maskdp_zoo.experts.export import QUADRUPED_UPRIGHT
+    from maskdp_zoo.experts.righting import compose_righting
+    from maskdp_zoo.hub import verify_manifest
+
+    cfg = {**TINY, "learning_starts": 100, "episode_steps": 50}
+    for name, starts in (("up", "any"), ("down", "upside-down")):
+        run = _run(tmp_path / name, task="quadruped-walk", steps=300)
+        train(run, {**cfg, "train_starts": starts}, log=lambda s: None)
+    up_dir, down_dir, out = tmp_path / "up" / "export", tmp_path / "down" / "export", tmp_path / "composed"
+    returns = compose_righting(up_dir, down_dir, out, at_or_below=0.25, episodes=2)
+    assert returns.shape == (2,) and verify_manifest(out)
+    both, up, down = (ExpertActor.from_dir(d) for d in (out, up_dir, down_dir))
+    obs = np.random.default_rng(0).normal(size=(6, 78)).astype(np.float32)
+    obs[:, QUADRUPED_UPRIGHT] = [-0.9, 0.0, 0.25, 0.26, 0.9, -0.1]
+    rows = obs[:, QUADRUPED_UPRIGHT] <= 0.25
+    expected = np.where(rows[:, None], down.act(obs), up.act(obs))
+    assert np.array_equal(both.act(obs), expected) and np.array_equal(both.act(obs[3]), up.act(obs[3]))
+    c = json.loads((out / "config.json").read_text())
+    assert c["righting"]["at_or_below"] == 0.25 and c["righting"]["obs_index"] == QUADRUPED_UPRIGHT
+    assert set(c["eval_by_start"]) == {"upright", "upside_down"}
+    assert "righting.safetensors" in (out / "README.md").read_text()
+    # from the command line, and its clear errors
+    assert main(["train-expert", "--compose-righting", str(down_dir), "--from", str(up_dir), "--export-dir",
+                 str(tmp_path / "cli"), "--episodes", "1"]) == 0  # fmt: skip
+    assert "by start" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="already carries a righting actor"):
+        compose_righting(out, down_dir, tmp_path / "again", episodes=1)
+    with pytest.raises(ValueError, match="must differ from both source experts"):
+        compose_righting(up_dir, down_dir, up_dir, episodes=1)
+    with pytest.raises(ValueError, match="one quadruped task"):
+        compose_righting(up_dir, tiny_walker_export(tmp_path), tmp_path / "x", episodes=1)
+    (out / "righting.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(Exception, match="righting"):
+        ExpertActor.from_dir(out)
+
+
+def tiny_walker_export(tmp_path):
+    train(_run(tmp_path / "walker"), {**TINY, "learning_starts": 100}, log=lambda s: None)
+    return tmp_path / "walker" / "export"

@@ -16,6 +16,7 @@ Examples:
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 
@@ -67,6 +68,7 @@ _HYPER_TYPES = {
     "refill_steps": int,
     "episode_steps": int,
     "train_episode_steps": int,
+    "train_starts": str,
     "eval_episodes": int,
     "final_eval_episodes": int,
     "update_every": int,
@@ -123,7 +125,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="no training: evaluate --export-dir, print mean ± std, update its config.json and README.md",
     )
-    g.add_argument("--episodes", type=positive_int, default=10, help="episodes for --evaluate-only (default: 10)")
+    g.add_argument("--episodes", type=positive_int, default=10, help="episodes to measure (default: 10)")
+    g = p.add_argument_group("compose a quadruped expert with a righting actor")
+    g.add_argument(
+        "--compose-righting",
+        metavar="DIR",
+        help="no training: write --export-dir as the expert --from, acting with DIR's actor (one trained with "
+        "--train-starts upside-down) while torso_upright <= --switch-at; then measure it over --episodes",
+    )
+    g.add_argument("--from", dest="compose_from", metavar="DIR", help="the expert for every other state")
+    g.add_argument("--switch-at", type=float, default=0.0, help="torso_upright at or below which DIR acts (default: 0)")
     g = p.add_argument_group("TD3 hyperparameters (a fresh run uses the default; a resumed run its checkpoint's)")
     docs = config_field_docs()
     defaults = TD3Config()
@@ -142,6 +153,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     if args.evaluate_only:
         return _evaluate_only(args)
+    if args.compose_righting:
+        return _compose(args)
     if args.task is None:
         raise ValueError("--task is required for training (e.g. --task walker-walk)")
     from maskdp_zoo.experts.config import TD3Config
@@ -200,5 +213,26 @@ def _evaluate_only(args) -> int:
         f"{task_spec(c['domain'], c['task']).episode_steps}-step episodes "
         f"(seeds {args.seed}..{args.seed + args.episodes - 1}); "
         f"returns {[round(float(r), 1) for r in returns]}"
+    )
+    return 0
+
+
+def _compose(args) -> int:
+    import torch
+
+    from maskdp_zoo.experts.righting import compose_righting
+
+    torch.set_num_threads(args.threads)
+    if not args.compose_from or not args.export_dir:
+        raise ValueError("--compose-righting needs --from (the expert for upright states) and --export-dir")
+    returns = compose_righting(
+        args.compose_from, args.compose_righting, args.export_dir, args.switch_at, args.episodes, args.seed
+    )
+    from maskdp_zoo.hub import read_config
+
+    split = read_config(args.export_dir).get("eval_by_start", {})
+    print(
+        f"{args.export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} episodes "
+        f"(seeds {args.seed}..{args.seed + args.episodes - 1}); by start: {json.dumps(split)}"
     )
     return 0

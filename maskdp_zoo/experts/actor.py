@@ -4,6 +4,11 @@ from maskdp_zoo.experts import ExpertActor
 expert = ExpertActor.from_dir("checkpoints/td3-walker-walk")
 action = expert.act(obs)                 # obs [obs_dim] -> [action_dim]; [N, obs_dim] -> [N, action_dim]
 action, _ = expert.predict(obs)          # SB3-style
+
+An expert may carry a second actor for righting the body (config.json's "righting" block,
+weights in righting.safetensors; `maskdp_zoo.experts.righting` composes one): it acts wherever
+the observed orientation (`obs[obs_index]`, quadruped's torso_upright) is at or below
+`at_or_below`, the first actor everywhere else.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ MODEL_TYPE = "td3-actor"
 # error (~1e-16) crosses a grid boundary about once in 1e10 actions.
 ACTION_GRID = 2.0**-20
 WEIGHTS_FILE, CONFIG_FILE = WEIGHTS_NAME, CONFIG_NAME
+RIGHTING_FILE = "righting.safetensors"
+RIGHTING_KEYS = ("hidden_sizes", "obs_index", "at_or_below")
 
 
 def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_sizes) -> Actor:
@@ -46,11 +53,23 @@ def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_s
 class ExpertActor:
     """A deterministic TD3 actor as a policy over numpy observations (float32 actions in [-1, 1])."""
 
-    def __init__(self, actor: Actor, config: dict | None = None):
+    def __init__(self, actor: Actor, config: dict | None = None, righting: Actor | None = None):
         self.actor = actor.eval().requires_grad_(False)
         self._actor64 = copy.deepcopy(self.actor).double()  # exact copy of the float32 weights
         self.config = dict(config or {})
         self.obs_dim, self.action_dim = actor.obs_dim, actor.action_dim
+        self._righting = None  # (float64 actor, observation index, threshold)
+        if righting is not None:
+            r = self.config.get("righting") or {}
+            if any(k not in r for k in RIGHTING_KEYS) or not 0 <= int(r["obs_index"]) < self.obs_dim:
+                raise ValueError(
+                    f"a righting actor needs config['righting'] with {list(RIGHTING_KEYS)}, obs_index in "
+                    f"[0, {self.obs_dim}); got {r}"
+                )
+            if (righting.obs_dim, righting.action_dim) != (self.obs_dim, self.action_dim):
+                raise ValueError("the righting actor's sizes differ from the expert's")
+            net = copy.deepcopy(righting.eval().requires_grad_(False)).double()
+            self._righting = (net, int(r["obs_index"]), float(r["at_or_below"]))
 
     @classmethod
     def from_dir(cls, path: str | Path, weights: str = WEIGHTS_FILE) -> "ExpertActor":
@@ -80,7 +99,14 @@ class ExpertActor:
             if key not in config:
                 raise ValueError(f"{cfg_path} lacks {key!r}")
         actor = load_actor_weights(path / weights, config["obs_dim"], config["action_dim"], config["hidden_sizes"])
-        return cls(actor, config)
+        righting = None
+        if config.get("righting") is not None:
+            r = config["righting"]
+            if not isinstance(r, dict) or "hidden_sizes" not in r:
+                raise ValueError(f"{cfg_path}: 'righting' must be an object with {list(RIGHTING_KEYS)}; got {r!r}")
+            dims = config["obs_dim"], config["action_dim"]
+            righting = load_actor_weights(path / RIGHTING_FILE, *dims, r["hidden_sizes"])
+        return cls(actor, config, righting)
 
     @property
     def task(self) -> tuple[str, str] | None:
@@ -104,7 +130,13 @@ class ExpertActor:
         if not np.isfinite(x).all():
             raise ValueError("observation contains NaN or inf")
         single = x.ndim == 1
-        out = self._actor64(torch.from_numpy((x[None] if single else x).astype(np.float64))).numpy()
+        x64 = torch.from_numpy((x[None] if single else x).astype(np.float64))
+        out = self._actor64(x64).numpy()
+        if self._righting is not None:
+            net, index, at_or_below = self._righting
+            rows = x64[:, index] <= at_or_below
+            if bool(rows.any()):
+                out[rows.numpy()] = net(x64[rows]).numpy()
         out = (np.round(out / ACTION_GRID) * ACTION_GRID).astype(np.float32)
         return out[0] if single else out
 

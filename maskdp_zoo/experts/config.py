@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+TRAIN_STARTS = ("any", "upside-down")
+
 
 @dataclass
 class TD3Config:
@@ -56,6 +58,11 @@ class TD3Config:
     the task's own random initial states, so more of the data is what follows a start (for
     quadruped, half of all starts are upside down and must be righted first). A cut is a
     truncation: its last transitions bootstrap."""
+    train_starts: str = "any"
+    """Where training episodes start. "any": the task's own random initial states. "upside-down"
+    (quadruped): only those with the torso's z-axis pointing down (torso_upright <= 0), drawn
+    by redrawing the task's own reset until one is, so that every training episode must first
+    right the body (half of the task's starts are such). Evaluations keep the task's own starts."""
     eval_episodes: int = 5
     """Deterministic episodes per periodic evaluation."""
     final_eval_episodes: int = 10
@@ -91,6 +98,8 @@ class TD3Config:
         for name in ("learning_starts", "refill_steps", "exploration_decay_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"{name} must be >= 0; got {getattr(self, name)}")
+        if self.train_starts not in TRAIN_STARTS:
+            raise ValueError(f"train_starts must be one of {list(TRAIN_STARTS)}; got {self.train_starts!r}")
         if self.intrinsic not in ("none", "rnd"):
             raise ValueError(f"intrinsic must be 'none' or 'rnd'; got {self.intrinsic!r}")
         if self.intrinsic == "rnd" and int(self.n_step) != 1:

@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from maskdp_envs.tasks import check_task, task_spec
-from maskdp_zoo.experts.export import FINAL_SEED, Exporter, measure_export, task_returns
+from maskdp_zoo.experts.export import FINAL_SEED, QUADRUPED_UPRIGHT, Exporter, measure_export, task_returns
 from maskdp_zoo.experts.rnd import RND
 from maskdp_zoo.experts.runs import already_done, checkpoint, export_meta, record_session, start
 from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent
@@ -131,19 +131,40 @@ class _LineStream:
         self.stream.flush()
 
 
+MAX_REDRAWS = 1000  # resets tried for a start that `train_starts` accepts
+
+
+def start_filter(domain: str, train_starts: str):
+    """The predicate on a reset's observation that `TD3Config.train_starts` asks for (None: any)."""
+    if train_starts == "any":
+        return None
+    if domain != "quadruped":
+        raise ValueError(f"train_starts={train_starts!r} is for quadruped (its torso_upright); got domain {domain!r}")
+    return lambda obs: float(obs[QUADRUPED_UPRIGHT]) <= 0.0
+
+
 class _Collector:
     """Steps the training env, resets it after truncation (episode e uses seed derived from
     (seed, e)) and feeds the replay buffer; and, given a `recorder`, every transition to it
     (`recorder.begin(e, obs, info)`, `.step(obs, action, reward, info)`, `.end()`)."""
 
-    def __init__(self, env, replay: NStepReplay, seed: int, episodes: int, episode_steps: int, recorder=None):
+    def __init__(
+        self, env, replay: NStepReplay, seed: int, episodes: int, episode_steps: int, recorder=None, start_ok=None
+    ):
         self.env, self.replay, self.seed, self.episodes = env, replay, seed, episodes
         self.episode_steps, self.recorder = episode_steps, recorder
+        self.start_ok = start_ok  # None, or obs -> bool: the reset is redrawn until it holds
         self.refilling, self.refill_episodes = False, 0  # episodes that end while refilling are not counted
         self._begin()
 
     def _begin(self) -> None:
-        self.obs, info = self.env.reset(seed=(self.seed * 100_003 + self.episodes + self.refill_episodes) % 2**31)
+        base = self.seed * 100_003 + self.episodes + self.refill_episodes
+        for attempt in range(MAX_REDRAWS):
+            self.obs, info = self.env.reset(seed=(base + attempt * 1_000_003) % 2**31)
+            if self.start_ok is None or self.start_ok(self.obs):
+                break
+        else:
+            raise RuntimeError(f"no acceptable training start in {MAX_REDRAWS} resets from seed base {base}")
         self.t = 0
         self.replay.end_episode()
         if self.recorder is not None:
@@ -234,7 +255,8 @@ def train(
     env, eval_env = DMControlEnv(run.domain, run.task), DMControlEnv(run.domain, run.task)
     capacity = min(cfg.buffer_size, run.steps + cfg.refill_steps + 10)
     replay = NStepReplay(agent.obs_dim, agent.action_dim, capacity, cfg.n_step, cfg.discount)
-    collector = _Collector(env, replay, state.seed, state.episodes, cfg.training_episode_steps(), recorder)
+    starts = start_filter(run.domain, cfg.train_starts)
+    collector = _Collector(env, replay, state.seed, state.episodes, cfg.training_episode_steps(), recorder, starts)
     rnd = None
     if cfg.intrinsic == "rnd":  # an explorer: it learns from RND's reward, not the task's
         rnd = RND(agent.obs_dim, seed=state.seed)
