@@ -433,3 +433,23 @@ def test_a_righting_actor_acts_where_the_torso_is_upside_down(tmp_path, capsys):
 def tiny_walker_export(tmp_path):
     train(_run(tmp_path / "walker"), {**TINY, "learning_starts": 100}, log=lambda s: None)
     return tmp_path / "walker" / "export"
+
+
+def test_an_export_stays_loadable_after_an_evaluation_that_is_not_the_best(tmp_path):
+    """A snapshot, then a periodic evaluation below the best, rewrites config.json's snapshot
+    list; the manifest must follow it, or the export cannot be loaded while the run goes on."""
+    from maskdp_zoo.experts.export import Exporter
+    from maskdp_zoo.experts.td3 import Actor
+    from maskdp_zoo.hub import verify_manifest
+
+    actor = Actor(24, 6, (8, 8))
+    (tmp_path / "curve.csv").write_text("step,wall_time_s,mean_return,std_return\n1,0,1,0\n")
+    meta = {"domain": "walker", "task": "walk", "train_steps": 1, "wall_time_s": 0.0, "seed": 0}
+    meta.update(eval_mean_return=2.0, eval_std_return=0.0, eval_episodes=1, eval_seed=0, eval_kind="periodic")
+    ex = Exporter(tmp_path / "export")
+    ex.record(actor, 2.0, meta, tmp_path / "curve.csv")  # the best so far
+    ex.snapshot(actor, 2, 1.0)
+    ex.record(actor, 1.0, {**meta, "train_steps": 2, "eval_mean_return": 1.0}, tmp_path / "curve.csv")
+    assert verify_manifest(tmp_path / "export")
+    loaded = ExpertActor.from_dir(tmp_path / "export")
+    assert loaded.config["train_steps"] == 1 and [s["step"] for s in loaded.config["snapshots"]] == [2]

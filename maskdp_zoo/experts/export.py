@@ -194,6 +194,7 @@ class Exporter:
             c = json.loads((self.dir / CONFIG_FILE).read_text())
             c["snapshots"] = self.snapshots
             atomic_write_text(self.dir / CONFIG_FILE, json.dumps(c, indent=2) + "\n")
+            write_manifest(self.dir)  # config.json changed: its recorded sha256 must follow
         atomic_write(self.dir / "training_curve.csv", lambda tmp: Path(tmp).write_bytes(Path(curve).read_bytes()))
         write_model_card(self.dir)
 
