@@ -411,6 +411,10 @@ def test_a_righting_actor_acts_where_the_torso_is_upside_down(tmp_path, capsys):
     rows = obs[:, QUADRUPED_UPRIGHT] <= 0.25
     expected = np.where(rows[:, None], down.act(obs), up.act(obs))
     assert np.array_equal(both.act(obs), expected) and np.array_equal(both.act(obs[3]), up.act(obs[3]))
+    snap = ExpertActor.from_dir(out, weights="snapshots/actor-step300.safetensors")  # the first actor's, alone
+    assert np.array_equal(
+        snap.act(obs), ExpertActor.from_dir(up_dir, weights="snapshots/actor-step300.safetensors").act(obs)
+    )
     c = json.loads((out / "config.json").read_text())
     assert c["righting"]["at_or_below"] == 0.25 and c["righting"]["obs_index"] == QUADRUPED_UPRIGHT
     assert set(c["eval_by_start"]) == {"upright", "upside_down"}

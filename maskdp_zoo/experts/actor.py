@@ -74,7 +74,8 @@ class ExpertActor:
     @classmethod
     def from_dir(cls, path: str | Path, weights: str = WEIGHTS_FILE) -> "ExpertActor":
         """Load `<path>/config.json` and `<path>/<weights>` (default model.safetensors; a
-        snapshot such as "snapshots/actor-step100000.safetensors" works too)."""
+        snapshot such as "snapshots/actor-step100000.safetensors" works too, and acts alone,
+        without the expert's righting actor)."""
         from maskdp_zoo.hub import MANIFEST_NAME, verify_manifest
 
         path = Path(path)
@@ -99,8 +100,8 @@ class ExpertActor:
             if key not in config:
                 raise ValueError(f"{cfg_path} lacks {key!r}")
         actor = load_actor_weights(path / weights, config["obs_dim"], config["action_dim"], config["hidden_sizes"])
-        righting = None
-        if config.get("righting") is not None:
+        righting = None  # a snapshot is the first actor's alone, as it was trained
+        if config.get("righting") is not None and weights == WEIGHTS_FILE:
             r = config["righting"]
             if not isinstance(r, dict) or "hidden_sizes" not in r:
                 raise ValueError(f"{cfg_path}: 'righting' must be an object with {list(RIGHTING_KEYS)}; got {r!r}")
