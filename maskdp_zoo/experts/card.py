@@ -89,6 +89,13 @@ def write_model_card(export_dir: str | Path) -> Path:
     hp = c.get("hyperparameters") or {}
     if hp:
         lines += ["- hyperparameters: " + ", ".join(f"{k}={v}" for k, v in hp.items())]
+    r = c.get("righting")
+    if r:
+        lines += [
+            f"- righting actor (`righting.safetensors`, acts while obs[{r['obs_index']}] <= {r['at_or_below']:g}): "
+            f"{r.get('train_steps')} train steps, seed {r.get('seed')}"
+            + (f", command `{r['train_command']}`" if r.get("train_command") else "")
+        ]
     lines += [""]
     snaps = c.get("snapshots") or []
     if snaps:
