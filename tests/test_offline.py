@@ -105,6 +105,41 @@ def test_the_decoder_trunk_reads_the_action_maskdp_inpaints(tmp_path):
         OfflineTD3.from_source("maskdp-walker", "walk", decoder_blocks=depth + 1)
 
 
+def test_the_decoder_window_is_maskdp_continuing_a_trajectory_from_its_first_steps(tmp_path):
+    """With `decoder_window` N and MaskDP's own action head, the actor is MaskDP inpainting an
+    N-step trajectory of which only the window's states are known, read at the window's last
+    action; padding a short window changes nothing, and the config round-trips."""
+    src = MaskDP.from_pretrained("maskdp-walker")
+    N, depth = src.config.context, src.config.decoder_depth
+    torch.manual_seed(0)
+    states, actions = torch.randn(2, 3, 24), torch.rand(2, 3, 6) * 2 - 1
+    p = OfflineTD3.from_source(
+        "maskdp-walker", "walk", context=3, attention="bidirectional", decoder_blocks=depth, decoder_window=N
+    )
+    p.actor.head.load_state_dict(src.model.action_head.state_dict())
+    lengths = torch.tensor([3, 2])
+    full = torch.zeros(2, N, 24)
+    full[:, :3] = states
+    known = torch.arange(N)[None] < lengths[:, None]
+    with torch.no_grad():
+        _, inpainted = src.model.inpaint(full, torch.zeros(2, N, 6), known, torch.zeros_like(known))
+        torch.testing.assert_close(p.actor(states, lengths), inpainted[torch.arange(2), lengths - 1])
+        padded_s = torch.cat([states[:, :2], torch.randn(2, 1, 24) * 50], 1)
+        padded_a = torch.cat([actions[:, :2], torch.ones(2, 1, 6)], 1)
+        two = torch.tensor([2, 2])
+        for q, r in zip(p.critic(padded_s, padded_a, two), p.critic(states[:, :2], actions[:, :2], two)):
+            torch.testing.assert_close(q, r)
+    p.save_pretrained(tmp_path / "win")
+    back = from_pretrained(tmp_path / "win")
+    assert back.config.decoder_window == N
+    with torch.no_grad():
+        torch.testing.assert_close(back.actor(states, lengths), p.actor(states, lengths))
+    with pytest.raises(ValueError, match="exceeds the"):
+        OfflineTD3.from_source("maskdp-walker", "walk", decoder_blocks=depth, decoder_window=N + 1)
+    with pytest.raises(ValueError, match="decoder_window must be 0, or at least context"):
+        OfflineTD3.from_source("maskdp-walker", "walk", decoder_window=N)
+
+
 @pytest.mark.parametrize("decoder", [False, True])
 @pytest.mark.parametrize("attention", ["causal", "bidirectional"])
 def test_a_padded_window_gives_what_the_unpadded_window_gives(attention, decoder):

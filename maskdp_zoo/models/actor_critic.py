@@ -13,6 +13,10 @@ causal attention mask."
   encoded tokens are projected, the unknown actions are the mask token, positions are added
   again, and the decoder's blocks run. The actor then reads the last step's action slot, where
   MaskDP's own action head would read the inpainted action.
+- With `decoder_window` N as well, the decoder sees N steps, as MaskDP's decoder saw every
+  pretraining window: the window's steps, then state and action mask tokens up to step N,
+  attended to bidirectionally. It is the query MaskDP answers when it continues a trajectory
+  from its first steps.
 - `TransformerCritic`: the last `context` (state, action) pairs, interleaved -> Q1, Q2 of the
   last pair, read from the last action token; one trunk, two heads.
 - `MLPActor`, `MLPCritic`: TD3's 2x256 MLPs on the last state (and action).
@@ -26,6 +30,7 @@ output is read at the row's last valid token. States are standardised by the pol
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from maskdp_zoo.models.layers import Transformer, head, init_weights, interleave, sincos_table
@@ -55,12 +60,15 @@ class Trunk(nn.Module):
         init: str,
         causal: bool = True,
         decoder_blocks: int = 0,
+        decoder_window: int = 0,
     ):
         super().__init__()
         self.causal = causal
+        self.decoder_window = decoder_window
         self.state_embed = nn.Linear(obs_dim, width)
         self.action_embed = nn.Linear(action_dim, width)
-        self.register_buffer("pos_table", sincos_table(2 * context, width) * POS_SCALES[init], persistent=False)
+        steps = max(context, decoder_window)
+        self.register_buffer("pos_table", sincos_table(2 * steps, width) * POS_SCALES[init], persistent=False)
         self.transformer = Transformer(width, depth, heads)
         self.decoder = None
         if decoder_blocks:  # MaskDP's decoder, named as in MaskDPModel
@@ -75,8 +83,21 @@ class Trunk(nn.Module):
         return net(x, attn_mask=key_mask(valid_tokens, x.shape[1]))
 
     def _decode(self, s_tok: torch.Tensor, a_tok: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """Encoded state and action tokens [B, T, W] -> the decoder's output at each row's last
+        action slot, [B, W]."""
+        read = 2 * lengths - 1
+        if self.decoder_window:  # the window's steps, then mask tokens: no padding, no key mask
+            N = self.decoder_window
+            mask = self.mask_token.to(s_tok.dtype)
+            known = (torch.arange(N, device=s_tok.device)[None] < lengths[:, None])[..., None]  # [B, N, 1]
+            pad = (0, 0, 0, N - s_tok.shape[1])
+            s_tok = torch.where(known, F.pad(s_tok, pad), mask)
+            a_tok = torch.where(known, F.pad(a_tok, pad), mask)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
-        return self._run(self.decoder, x + self.pos_table[: x.shape[1]], 2 * lengths)
+        x = x + self.pos_table[: x.shape[1]]
+        if self.decoder_window:
+            return self.decoder(x, rows=read)[:, 0]
+        return last_valid(self._run(self.decoder, x, 2 * lengths), read)
 
     def states_only(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """states [B, T, D] (right-padded to lengths [B]) -> the features of each row's last
@@ -85,14 +106,16 @@ class Trunk(nn.Module):
         h = self._run(self.transformer, x, lengths)
         if self.decoder is None:
             return last_valid(h, lengths - 1)
-        return last_valid(self._decode(h, self.mask_token.to(h.dtype).expand_as(h), lengths), 2 * lengths - 1)
+        return self._decode(h, self.mask_token.to(h.dtype).expand_as(h), lengths)
 
-    def interleaved(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-        """states [B, T, D], actions [B, T, A] (right-padded to lengths [B]) -> features
-        [B, 2T, W], s0 a0 s1 a1 ..."""
+    def last_pair(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """states [B, T, D], actions [B, T, A] (right-padded to lengths [B]), interleaved
+        s0 a0 s1 a1 ... -> the features of each row's last action token [B, W]."""
         x = interleave(self.state_embed(states), self.action_embed(actions))
         h = self._run(self.transformer, x + self.pos_table[: x.shape[1]], 2 * lengths)
-        return h if self.decoder is None else self._decode(h[:, 0::2], h[:, 1::2], lengths)
+        if self.decoder is None:
+            return last_valid(h, 2 * lengths - 1)
+        return self._decode(h[:, 0::2], h[:, 1::2], lengths)
 
 
 class TransformerActor(nn.Module):
@@ -118,7 +141,7 @@ class TransformerCritic(nn.Module):
     def forward(self, states, actions, lengths) -> tuple[torch.Tensor, torch.Tensor]:
         """states [B, T, D], actions [B, T, A] (pair k = (s_k, a_k)), lengths [B] -> Q1, Q2 [B, 1]
         of each row's last pair."""
-        h = last_valid(self.trunk.interleaved(states, actions, lengths), 2 * lengths - 1)
+        h = self.trunk.last_pair(states, actions, lengths)
         return self.q1(h), self.q2(h)
 
 
@@ -154,7 +177,7 @@ def build(cfg) -> tuple[nn.Module, nn.Module | None]:
 
     def trunk() -> Trunk:
         causal = cfg.attention == "causal"
-        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init, causal, cfg.decoder_blocks)
+        t = Trunk(D, A, cfg.context, W, cfg.depth, cfg.heads, cfg.init, causal, cfg.decoder_blocks, cfg.decoder_window)
         init_weights(t)
         return t
 

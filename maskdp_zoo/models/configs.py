@@ -161,7 +161,7 @@ def _check_fields(what: str, config) -> None:
 
 # Fields this version added, with the value every checkpoint saved before them implies (the
 # only behaviour the code had then): such a checkpoint loads with that value.
-ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic", "decoder_blocks": 0}
+ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic", "decoder_blocks": 0, "decoder_window": 0}
 
 # Fields older checkpoints have that this version dropped, with the only value it still
 # supports: a checkpoint that used another value cannot be loaded faithfully.
@@ -242,6 +242,10 @@ class OfflineTD3Config(ModelConfig):
     decoder_blocks: int = 0
     """0: the trunk is the encoder (MaskDP's, or GPT's transformer), the paper's; > 0: MaskDP's
     decoder blocks follow it, and the actor reads the action slot MaskDP inpaints."""
+    decoder_window: int = 0
+    """0: the decoder sees the window's steps only; N >= `context`: it sees N steps, the
+    window's and then mask tokens, bidirectionally, as MaskDP's decoder saw its pretraining
+    windows (needs `decoder_blocks` > 0; at most the source's context)."""
     pretrained: str = "actor+critic"
     """Which trunks start from `source`: "actor+critic" (the paper's), or "actor" (the critic's
     trunk at random, as scratch's). Unused where `init` is "scratch"."""
@@ -273,6 +277,11 @@ class OfflineTD3Config(ModelConfig):
             )
         if self.decoder_blocks < 0 or (self.decoder_blocks and self.network != "transformer"):
             raise ValueError(f"decoder_blocks must be >= 0, and 0 for an MLP; got {self.decoder_blocks}")
+        if self.decoder_window and (self.decoder_window < self.context or not self.decoder_blocks):
+            raise ValueError(
+                f"decoder_window must be 0, or at least context ({self.context}) with decoder_blocks > 0; "
+                f"got decoder_window={self.decoder_window}, decoder_blocks={self.decoder_blocks}"
+            )
         if not 0.0 < self.discount <= 1.0 or not 0.0 < self.tau <= 1.0:
             raise ValueError(f"discount and tau must lie in (0, 1]; got {self.discount}, {self.tau}")
         if self.policy_delay < 1 or self.policy_noise < 0 or self.noise_clip < 0 or self.bc_alpha < 0:

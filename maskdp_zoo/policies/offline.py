@@ -52,7 +52,7 @@ class OfflineTD3(Policy):
         gives the same architecture at random (``domain`` then names the dims, and `fields`
         may set width/depth/heads). Heads are new. `fields`: other `OfflineTD3Config` fields;
         ``decoder_blocks=`` the MaskDP source's decoder depth also copies its decoder (and mask
-        token) after the encoder."""
+        token) after the encoder, and ``decoder_window=`` the number of steps it decodes."""
         from maskdp_envs.tasks import task_spec
         from maskdp_zoo.policies import from_pretrained
 
@@ -77,6 +77,10 @@ class OfflineTD3(Policy):
         context = fields.pop("context", OfflineTD3Config.context)
         if context > c.context:
             raise ValueError(f"context {context} exceeds the {c.context} steps {source} was pretrained on")
+        if fields.get("decoder_window", 0) > c.context:
+            raise ValueError(
+                f"decoder_window {fields['decoder_window']} exceeds the {c.context} steps {source} was pretrained on"
+            )
         decoder = fields.get("decoder_blocks", 0)
         if decoder and decoder != (c.decoder_depth if kind == "maskdp" else 0):
             raise ValueError(

@@ -35,11 +35,13 @@ METHODS = (
     "maskdp-bidir",
     "maskdp-actor",
     "maskdp-decoder",
+    "maskdp-decoder-window",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
 # maskdp-decoder: the trunks are MaskDP's encoder and decoder (GPT's depth), the actor reading the
-# action slot MaskDP inpaints
+# action slot MaskDP inpaints; maskdp-decoder-window: so, with the decoder over the source's full
+# context, the window's steps followed by mask tokens (the query shape it was pretrained on)
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -81,9 +83,17 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
         )
     if method == "maskdp-actor":
         return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
-    if method == "maskdp-decoder":
-        depth = json.loads(_bundled(f"maskdp-{domain}").read_text())["decoder_depth"]
-        return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, decoder_blocks=depth)
+    if method in ("maskdp-decoder", "maskdp-decoder-window"):
+        src = json.loads(_bundled(f"maskdp-{domain}").read_text())
+        window = src["context"] if method == "maskdp-decoder-window" else 0
+        return OfflineTD3.from_source(
+            f"maskdp-{domain}",
+            task,
+            domain=domain,
+            context=context,
+            decoder_blocks=src["decoder_depth"],
+            decoder_window=window,
+        )
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         return OfflineTD3.from_source(
