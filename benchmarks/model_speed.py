@@ -4,13 +4,15 @@ in the same run.
     python benchmarks/model_speed.py [--presets zoo paper] [--threads 1] [--repeats 20]
 
 Per preset:
-- pretraining sequences/s (batch 64 windows of the config's context) of the default path,
-  `fit`'s step (the policy's loss, backward, and `make_optimizer`'s fused Adam), against the
-  reference kept in this file: the same step with torch's per-tensor Adam loop, the
-  implementation before the fused kernel; ratio = default / reference. Also the default
-  path against attention written out as softmax(QK^T / sqrt(d)) V (ratio = fused / naive).
-  The three are timed interleaved, step by step, so load affects them alike; and the
-  optimiser step alone, fused against the loop;
+- pretraining sequences/s (batch 64 windows of the config's context, one step per mask
+  ratio of the config) of the default path, `fit`'s step (`training_loss`, which with the
+  zoo's masked loss decodes only the hidden tokens, backward, and `make_optimizer`'s fused
+  Adam), against the reference kept in this file: every token decoded and scored, with
+  torch's per-tensor Adam loop, the implementation before both; ratio = default /
+  reference. Also the default path against full decoding with the fused optimiser (what
+  decoding only the hidden tokens gains) and against attention written out as
+  softmax(QK^T / sqrt(d)) V (ratio = fused / naive). The four are timed interleaved, so load
+  affects them alike; and the optimiser step alone, fused against the loop;
 - the training step's achieved FLOP/s (forward + backward FLOPs counted by torch's
   FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
   FLOPs in the same process, and the share of the step's time spent in matrix products
@@ -83,33 +85,49 @@ def interleaved(paths: dict, repeats: int) -> dict:
     return {k: float(np.median(v)) for k, v in seconds.items()}
 
 
-def pretrain_batch(policy, batch):
+def pretrain_batch(policy, batch, ratio=None):
     T, D, A = policy.config.context, policy.config.obs_dim, policy.config.action_dim
     return {
         "states": torch.randn(batch, T, D),
         "actions": torch.rand(batch, T, A) * 2 - 1,
-        "visible": policy.model.random_masking(batch, T, np.random.default_rng(0)),
+        "visible": policy.model.random_masking(batch, T, np.random.default_rng(0), ratio=ratio),
     }
 
 
+def full_decoding_loss(policy, b):
+    """The loss as it was computed before `training_loss`: every token decoded, then scored."""
+    m, states = policy.model, policy.normalize(b["states"])
+    return m.forward_loss(states, b["actions"], *m(states, b["actions"], b["visible"]), b["visible"])
+
+
 def pretrain_rates(policy, batch, repeats) -> dict:
-    """Sequences/s of three training steps on one fixed batch, timed interleaved (medians)."""
-    b = pretrain_batch(policy, batch)
+    """Sequences/s of four training-step paths, each call one step on a fixed batch per mask
+    ratio of the config (a step's cost depends on how many tokens it hides), timed
+    interleaved (medians). "default" is `fit`'s; "full" decodes every token with the fused
+    optimiser; "reference" decodes every token with torch's per-tensor Adam loop, the
+    implementation before both; "naive" is the default with attention written out."""
+    batches = ratio_batches(policy, batch)
     default = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
     reference = torch.optim.Adam(policy.parameters(), lr=1e-4)  # the per-tensor loop
 
-    def step(optimizer):
-        loss, _ = policy(b)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
+    def steps(optimizer, loss_of=lambda b: policy(b)[0]):
+        for b in batches:
+            loss = loss_of(b)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
 
-    def naive_step():
+    def naive_steps():
         with attention(naive_attention):
-            step(default)
+            steps(default)
 
-    paths = {"default": lambda: step(default), "reference": lambda: step(reference), "naive": naive_step}
-    return {k: batch / v for k, v in interleaved(paths, repeats).items()}
+    paths = {
+        "default": lambda: steps(default),
+        "full": lambda: steps(default, lambda b: full_decoding_loss(policy, b)[0]),
+        "reference": lambda: steps(reference, lambda b: full_decoding_loss(policy, b)[0]),
+        "naive": naive_steps,
+    }
+    return {k: len(batches) * batch / v for k, v in interleaved(paths, repeats).items()}
 
 
 def optimizer_steps(policy, batch, repeats) -> dict:
@@ -124,14 +142,18 @@ def optimizer_steps(policy, batch, repeats) -> dict:
     return {k: v * 1e3 for k, v in t.items()}
 
 
-def matmul_share(policy, batch, steps: int = 3) -> float:
-    """Share of a default training step's self CPU time in matrix products."""
+def ratio_batches(policy, batch):
+    return [pretrain_batch(policy, batch, r) for r in policy.config.mask_ratios]
+
+
+def matmul_share(policy, batch) -> float:
+    """Share of a default training step's self CPU time in matrix products (one step per
+    mask ratio)."""
     from torch.profiler import profile
 
-    b = pretrain_batch(policy, batch)
     optimizer = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
     with profile() as prof:
-        for _ in range(steps):
+        for b in ratio_batches(policy, batch):
             loss, _ = policy(b)
             optimizer.zero_grad()
             loss.backward()
@@ -142,15 +164,17 @@ def matmul_share(policy, batch, steps: int = 3) -> float:
 
 
 def step_flops(policy, batch) -> float:
-    """FLOPs of one training step (forward and backward), as torch counts them."""
+    """FLOPs of one training step (forward and backward), as torch counts them; the mean
+    over the config's mask ratios."""
     from torch.utils.flop_counter import FlopCounterMode
 
-    b = pretrain_batch(policy, batch)
+    batches = ratio_batches(policy, batch)
     with FlopCounterMode(display=False) as counter:
-        loss, _ = policy(b)
-        loss.backward()
+        for b in batches:
+            loss, _ = policy(b)
+            loss.backward()
     policy.zero_grad(set_to_none=True)
-    return float(counter.get_total_flops())
+    return float(counter.get_total_flops()) / len(batches)
 
 
 def matmul_rate(width: int, rows: int, repeats: int) -> float:
@@ -240,6 +264,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "pretrain_sequences_per_s": round(fused, 1),
         "pretrain_sequences_per_s_reference": round(rates["reference"], 1),
         "pretrain_ratio_over_reference": round(fused / rates["reference"], 3),
+        "pretrain_sequences_per_s_full_decoding": round(rates["full"], 1),
+        "pretrain_ratio_over_full_decoding": round(fused / rates["full"], 3),
         "pretrain_sequences_per_s_naive_attention": round(rates["naive"], 1),
         "pretrain_ratio_fused_over_naive": round(fused / rates["naive"], 3),
         "train_matmul_share_of_step": round(mm_share, 3),

@@ -444,3 +444,29 @@ def test_queries_of_mixed_lengths_batch_as_if_run_alone(suite_paths):
     for batch in (queries[2:4], queries):
         for q, action in zip(batch, policy._inpaint_queries(batch, first_only=True)):
             np.testing.assert_allclose(action, policy._inpaint_queries([q], first_only=True)[0], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("decoder_depth", [1, 2])
+def test_the_masked_loss_decodes_only_the_masked_tokens_to_the_same_loss_and_gradients(decoder_depth):
+    """`training_loss` with loss="masked" runs the decoder's last block and the heads on the
+    hidden tokens only; loss, logs and every gradient match decoding every token and scoring
+    with `forward_loss`."""
+    policy = tiny(MaskDP, loss="masked", decoder_depth=decoder_depth)
+    model = policy.model
+    rng = np.random.default_rng(1)
+    T = policy.config.context
+    for _ in range(3):
+        s, a = torch.randn(4, T, 24), torch.rand(4, T, 6) * 2 - 1
+        visible = model.random_masking(4, T, rng)
+        fast, fast_logs = model.training_loss(s, a, visible)
+        full, full_logs = model.forward_loss(s, a, *model(s, a, visible), visible)
+        torch.testing.assert_close(fast, full)
+        assert fast_logs == pytest.approx(full_logs, rel=1e-5)
+        params = [p for p in model.parameters() if p.requires_grad]
+        for g_fast, g_full in zip(torch.autograd.grad(fast, params), torch.autograd.grad(full, params)):
+            torch.testing.assert_close(g_fast, g_full, atol=1e-6, rtol=1e-4)
+    uneven = visible.clone()
+    uneven[0, 0::2] = True  # row 0 hides no state: the rows differ, so every token is decoded
+    torch.testing.assert_close(
+        model.training_loss(s, a, uneven)[0], model.forward_loss(s, a, *model(s, a, uneven), uneven)[0]
+    )

@@ -79,14 +79,17 @@ class Block(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(width, mlp_ratio * width), nn.GELU(), nn.Linear(mlp_ratio * width, width))
 
     def forward(self, x, causal: bool = False, attn_mask=None, rows: torch.Tensor | None = None):
-        """x [B, L, W] -> [B, L, W]; with `rows` [B], only token rows[b] of each row b comes
-        out, [B, 1, W] (every token is still attended to)."""
+        """x [B, L, W] -> [B, L, W]; with `rows` [B] (or [B, M]), only token rows[b] (the M
+        tokens rows[b, :]) of each row b come out, [B, 1, W] ([B, M, W]); every token is
+        still attended to."""
         h = self.ln1(x)
         if rows is None:
             x = x + self.attn(h, causal=causal, attn_mask=attn_mask)
         else:
-            pick = (torch.arange(len(x), device=x.device), rows)
-            x = x[pick][:, None] + self.attn(h, causal=causal, attn_mask=attn_mask, queries=h[pick][:, None])
+            index = (rows[:, None] if rows.ndim == 1 else rows)[..., None].expand(-1, -1, x.shape[-1])
+            x = torch.gather(x, 1, index) + self.attn(
+                h, causal=causal, attn_mask=attn_mask, queries=torch.gather(h, 1, index)
+            )
         return x + self.mlp(self.ln2(x))
 
 
@@ -99,8 +102,9 @@ class Transformer(nn.Module):
         self.ln = nn.LayerNorm(width)
 
     def forward(self, x, causal: bool = False, attn_mask=None, rows: torch.Tensor | None = None):
-        """x [B, L, W] -> [B, L, W]; with `rows` [B], only the output at token rows[b] of each
-        row, [B, 1, W]: the last block then computes nothing else (acting reads one token)."""
+        """x [B, L, W] -> [B, L, W]; with `rows` [B] or [B, M], only the outputs at those
+        tokens of each row, [B, 1, W] or [B, M, W]: the last block then computes nothing else
+        (acting reads one token; the masked loss reads the masked ones)."""
         last = len(self.blocks) - 1
         for i, block in enumerate(self.blocks):
             x = block(x, causal=causal, attn_mask=attn_mask, rows=rows if i == last else None)

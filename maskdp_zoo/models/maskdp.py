@@ -4,7 +4,7 @@ Pretraining (`forward`): embed states and actions separately, add fixed sin-cos 
 keep a random subset of tokens (`random_masking`), encode only the visible tokens
 (`forward_encoder`), put them back among shared mask tokens and decode the whole trajectory
 (`forward_decoder`), and score every token, masked and visible (`forward_loss`; `loss="masked"`
-scores the masked ones only).
+scores the masked ones only, and `training_loss` then decodes only those).
 
 Downstream use is `inpaint`: any mix of known states and actions in, the completed
 trajectory out. Goal reaching and prompting are special cases of it (see policies/maskdp.py).
@@ -42,14 +42,17 @@ class MaskDPModel(nn.Module):
         nn.init.normal_(self.mask_token, std=0.02)
 
     # ------------------------------------------------------------------ masking
-    def random_masking(self, batch_size: int, T: int, rng: np.random.Generator) -> torch.Tensor:
+    def random_masking(
+        self, batch_size: int, T: int, rng: np.random.Generator, ratio: float | None = None
+    ) -> torch.Tensor:
         """Which tokens stay visible: [B, 2T] bool, True = visible.
 
-        One mask ratio is drawn from `mask_ratios` for the batch (as the official code does);
-        states and actions are masked independently (as the paper's text says), each keeping a
-        random round(T * (1 - ratio)) >= 1 of its T tokens in every row.
+        One mask ratio is drawn from `mask_ratios` for the batch (as the official code does),
+        unless `ratio` gives it; states and actions are masked independently (as the paper's
+        text says), each keeping a random round(T * (1 - ratio)) >= 1 of its T tokens in every row.
         """
-        ratio = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=1)[0]
+        if ratio is None:
+            ratio = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=1)[0]
         n_keep = max(1, int(np.round(T * (1.0 - ratio))))
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
@@ -102,6 +105,15 @@ class MaskDPModel(nn.Module):
         wanted; returns (None, actions [B, A]), and the decoder's last block computes only
         that token's output (what closed-loop acting reads).
         """
+        x, attn = self._decoder_input(latent, visible, valid)
+        if read_actions is not None:  # the action token of step t sits at 2t + 1
+            return None, self.action_head(self.decoder(x, attn_mask=attn, rows=2 * read_actions + 1)[:, 0])
+        s_out, a_out = split(self.decoder(x, attn_mask=attn))
+        return self.state_head(s_out), self.action_head(a_out)
+
+    def _decoder_input(self, latent, visible, valid=None) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The decoder's input tokens [B, L, W]: the encoded tokens in place among mask tokens,
+        projected, with positions; and its attention mask (None: every token exists)."""
         B, L = visible.shape
         rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
         placed = torch.gather(latent, 1, rank[..., None].expand(-1, -1, latent.shape[-1]))  # [B, L, W]
@@ -110,10 +122,7 @@ class MaskDPModel(nn.Module):
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
         x = x + self.positions(L, None if valid is None else valid.sum(1))
         attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
-        if read_actions is not None:  # the action token of step t sits at 2t + 1
-            return None, self.action_head(self.decoder(x, attn_mask=attn, rows=2 * read_actions + 1)[:, 0])
-        s_out, a_out = split(self.decoder(x, attn_mask=attn))
-        return self.state_head(s_out), self.action_head(a_out)
+        return x, attn
 
     def forward(self, states, actions, visible, valid=None, read_actions=None):
         lengths = None if valid is None else valid.sum(1)
@@ -123,18 +132,45 @@ class MaskDPModel(nn.Module):
     def forward_loss(self, states, actions, pred_states, pred_actions, visible) -> tuple[torch.Tensor, dict]:
         """MSE over all tokens, masked and visible (the paper's "total" loss), or over the
         masked tokens only (`loss="masked"`, the official code's other option: each token's
-        error is its mean over dimensions, averaged over the masked tokens)."""
-        err_s = (pred_states - states).pow(2)  # [B, T, D]
-        err_a = (pred_actions - actions).pow(2)  # [B, T, A]
-        state_loss, action_loss = err_s.mean(), err_a.mean()
-        logs = {"state_loss": state_loss.item(), "action_loss": action_loss.item()}
+        error is its mean over dimensions, averaged over the masked tokens). The logged
+        state_loss and action_loss are the two parts over the tokens the loss scores."""
         if self.cfg.loss == "total":
+            state_loss, action_loss = (pred_states - states).pow(2).mean(), (pred_actions - actions).pow(2).mean()
             loss = state_loss + action_loss
         else:
-            masked = (~visible).float()  # [B, 2T]
-            per_token = interleave(err_s.mean(-1, keepdim=True), err_a.mean(-1, keepdim=True))[..., 0]
-            loss = (per_token * masked).sum() / masked.sum().clamp(min=1.0)
-        return loss, {"loss": loss.item(), **logs}
+            err_s = (pred_states - states).pow(2).mean(-1)  # [B, T], each token's error
+            err_a = (pred_actions - actions).pow(2).mean(-1)
+            hidden_s, hidden_a = (~visible[:, 0::2]).float(), (~visible[:, 1::2]).float()
+            sum_s, sum_a = (err_s * hidden_s).sum(), (err_a * hidden_a).sum()
+            loss = (sum_s + sum_a) / (hidden_s.sum() + hidden_a.sum()).clamp(min=1.0)
+            state_loss, action_loss = sum_s / hidden_s.sum().clamp(min=1.0), sum_a / hidden_a.sum().clamp(min=1.0)
+        return loss, {"loss": loss.item(), "state_loss": state_loss.item(), "action_loss": action_loss.item()}
+
+    def training_loss(self, states, actions, visible) -> tuple[torch.Tensor, dict]:
+        """One pretraining batch's loss (states standardised, `visible` [B, 2T] as
+        `random_masking` draws it). With `loss="masked"`, when every row hides as many states,
+        and as many actions, as the others (as `random_masking` guarantees), the decoder's last
+        block and the heads run on the hidden tokens only, the only ones that loss reads: the
+        same loss and gradients as decoding every token, up to float rounding, for less work."""
+        hidden_s, hidden_a = (~visible[:, 0::2]).sum(1), (~visible[:, 1::2]).sum(1)
+        equal = bool((hidden_s == hidden_s[0]).all() and (hidden_a == hidden_a[0]).all())
+        if self.cfg.loss == "total" or not equal or int(hidden_s[0] + hidden_a[0]) == 0:
+            return self.forward_loss(states, actions, *self(states, actions, visible), visible)
+        latent, _ = self.forward_encoder(self.embed(states, actions), visible)
+        x, _ = self._decoder_input(latent, visible)
+        n_s, n_a = int(hidden_s[0]), int(hidden_a[0])
+        # the hidden steps of each row, in order (False sorts first)
+        steps_s = torch.argsort(visible[:, 0::2].to(torch.int8), dim=1, stable=True)[:, :n_s]
+        steps_a = torch.argsort(visible[:, 1::2].to(torch.int8), dim=1, stable=True)[:, :n_a]
+        out = self.decoder(x, rows=torch.cat([2 * steps_s, 2 * steps_a + 1], dim=1))  # [B, n_s + n_a, W]
+        target_s = torch.gather(states, 1, steps_s[..., None].expand(-1, -1, states.shape[-1]))
+        target_a = torch.gather(actions, 1, steps_a[..., None].expand(-1, -1, actions.shape[-1]))
+        err_s = (self.state_head(out[:, :n_s]) - target_s).pow(2).mean(-1)  # [B, n_s]
+        err_a = (self.action_head(out[:, n_s:]) - target_a).pow(2).mean(-1)
+        loss = (err_s.sum() + err_a.sum()) / (err_s.numel() + err_a.numel())
+        state_loss = err_s.mean() if n_s else err_s.sum()
+        action_loss = err_a.mean() if n_a else err_a.sum()
+        return loss, {"loss": loss.item(), "state_loss": state_loss.item(), "action_loss": action_loss.item()}
 
     @torch.no_grad()
     def inpaint(self, states, actions, state_mask, action_mask, length=None, read_actions=None):

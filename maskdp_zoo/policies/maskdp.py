@@ -58,8 +58,7 @@ class MaskDP(Policy):
 
     def forward(self, batch):
         states = self.normalize(batch["states"])  # [B, T, D]
-        pred_states, pred_actions = self.model(states, batch["actions"], batch["visible"])
-        return self.model.forward_loss(states, batch["actions"], pred_states, pred_actions, batch["visible"])
+        return self.model.training_loss(states, batch["actions"], batch["visible"])
 
     # ------------------------------------------------------------------ inpainting
     @torch.no_grad()
