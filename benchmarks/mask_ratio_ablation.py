@@ -14,7 +14,10 @@ ratio, 0.15, 0.5 or 0.95, against the zoo's mixed ratios, zero-shot.
 - **Scores.** On the bundled suites, suite seed 0, the first `--limit` entries of each task:
   single- and multi-goal reaching (mean min-L2 distance over the tasks, lower is better) and
   prompting at 60 steps (mean return over the expert's, higher is better), closed loop.
-  Rows go to results/ablation/<domain>/mask_ratio.csv, so an interrupted run resumes.
+  Rows go to results/ablation/<domain>/mask_ratio.csv, so an interrupted run resumes; the
+  final step's per-entry scores go to mask_ratio_entries.csv beside it, and the report
+  compares each fixed arm with mixed entry by entry on the same suite entries (mean
+  difference with a bootstrap interval, tasks as strata).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from maskdp_zoo.fileio import append_csv, read_csv
 from maskdp_zoo.models.configs import MASK_RATIOS, TrainConfig
 
 COLUMNS = ["arm", "step", "task", "kind", "value", "entries"]
+ENTRY_COLUMNS = ["arm", "step", "task", "kind", "value", "scores"]
 KINDS = ("goal", "multigoal", "prompt")
 CACHE = Path.home() / ".cache" / "maskdp-zoo" / "ablation"
 
@@ -62,24 +66,65 @@ def train(domain: str, ratio: float, steps: int, snapshot_at: tuple[int, ...]) -
     return {**{int(d.name.split("-")[1]): d for d in sorted(snaps.glob("step-*"))}, steps: out}
 
 
-def score(arm: str, along: dict[int, object], domain: str, limit: int, path: Path) -> None:
+def score(arm: str, along: dict[int, object], domain: str, limit: int, path: Path, paired_step: int) -> None:
+    """Score each (step, kind, task) not in `path` yet; at `paired_step` also keep every
+    entry's score (in the `entries_path` file), for the paired comparison. A point scored
+    before without its entries is scored again, and must give the same mean."""
     from maskdp_zoo import evaluate, from_pretrained
 
-    done = {(r["arm"], int(r["step"]), r["task"], r["kind"]) for r in read_csv(path)}
+    means = {(r["arm"], int(r["step"]), r["task"], r["kind"]): float(r["value"]) for r in read_csv(path)}
+    with_entries = {(r["arm"], int(r["step"]), r["task"], r["kind"]) for r in read_csv(entries_path(path))}
     for step, source in sorted(along.items()):
         policy = None
         for kind in KINDS:
             for task in TASKS[domain]:
-                name = f"{domain}-{task}"
-                if (arm, step, name, kind) in done:
+                key = (arm, step, f"{domain}-{task}", kind)
+                if key in means and (step != paired_step or key in with_entries):
                     continue
                 policy = policy or from_pretrained(source)
-                out = evaluate(policy, name, kind, seeds=(0,), limit=limit, progress=False)
-                value = out["summary"]["ratio" if kind == "prompt" else "distance"]["mean"]
+                out = evaluate(policy, key[2], kind, seeds=(0,), limit=limit, progress=False)
+                value = round(float(out["summary"]["ratio" if kind == "prompt" else "distance"]["mean"]), 5)
                 entries = sum(s["episodes"] for s in out["per_seed"].values())
-                row = {"arm": arm, "step": step, "task": name, "kind": kind, "value": round(float(value), 5)}
-                append_csv(path, {**row, "entries": entries}, COLUMNS)
+                row = {"arm": arm, "step": step, "task": key[2], "kind": kind, "value": value}
+                if key not in means:
+                    append_csv(path, {**row, "entries": entries}, COLUMNS)
+                elif abs(means[key] - value) > 1e-5:
+                    raise RuntimeError(f"{key} scored {value} now, {means[key]} before: not deterministic")
+                if step == paired_step:
+                    scores = " ".join(f"{x:.5f}" for x in out["entry_scores"]["0"])
+                    append_csv(entries_path(path), {**row, "scores": scores}, ENTRY_COLUMNS)
                 print(row, flush=True)
+
+
+def entries_path(path: Path) -> Path:
+    return path.with_name(path.stem + "_entries.csv")
+
+
+def paired(domain: str, path: Path, step: int) -> None:
+    """Each fixed arm against mixed at `step`, entry by entry on the same suite entries: the
+    mean difference (fixed - mixed) with a 95% bootstrap interval, entries resampled within
+    each task, and the share of entries where the fixed arm does better."""
+    from maskdp_zoo.evaluation.stats import bootstrap_ci
+
+    rows = [r for r in read_csv(entries_path(path)) if int(r["step"]) == step]
+    scores = {(r["arm"], r["task"], r["kind"]): np.array(r["scores"].split(), dtype=float) for r in rows}
+    base = arm_name(None)
+    arms = sorted({a for a, _, _ in scores if a != base})
+    if not arms:
+        return
+    print(f"\n## fixed - mixed at step {step:,}, entry by entry (suite seed 0; tasks as strata)\n")
+    print("| arm | kind | mean difference [95% interval] | entries where fixed is better |")
+    print("|---|---|---|---|")
+    tasks = [f"{domain}-{t}" for t in TASKS[domain]]
+    for arm in arms:
+        for kind in KINDS:
+            if not all((a, t, kind) in scores for a in (arm, base) for t in tasks):
+                continue
+            diffs = [scores[arm, t, kind] - scores[base, t, kind] for t in tasks]
+            lo, hi = bootstrap_ci(diffs, np.mean)
+            sign = 1.0 if kind == "prompt" else -1.0  # distances: lower is better
+            better = float(np.mean(np.concatenate([sign * d > 0 for d in diffs])))
+            print(f"| {arm} | {kind} | {np.mean(np.concatenate(diffs)):+.3f} [{lo:+.3f}, {hi:+.3f}] | {better:.2f} |")
 
 
 def report(domain: str, path: Path) -> None:
@@ -113,11 +158,13 @@ def main():
     if not args.report_only:
         path.parent.mkdir(parents=True, exist_ok=True)
         zoo_steps = TrainConfig.zoo(args.domain).steps
-        score(arm_name(None), {zoo_steps: f"maskdp-{args.domain}"}, args.domain, args.limit, path)
+        final = args.steps or zoo_steps
+        score(arm_name(None), {zoo_steps: f"maskdp-{args.domain}"}, args.domain, args.limit, path, zoo_steps)
         for ratio in args.ratios:
-            along = train(args.domain, ratio, args.steps or zoo_steps, tuple(args.snapshot_at))
-            score(arm_name(ratio), along, args.domain, args.limit, path)
+            along = train(args.domain, ratio, final, tuple(args.snapshot_at))
+            score(arm_name(ratio), along, args.domain, args.limit, path, final)
     report(args.domain, path)
+    paired(args.domain, path, args.steps or TrainConfig.zoo(args.domain).steps)
 
 
 if __name__ == "__main__":
