@@ -155,16 +155,16 @@ def main():
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     path = Path(args.results_root) / args.domain / "mask_ratio.csv"
+    zoo_steps = TrainConfig.zoo(args.domain).steps
+    final = args.steps or zoo_steps
     if not args.report_only:
         path.parent.mkdir(parents=True, exist_ok=True)
-        zoo_steps = TrainConfig.zoo(args.domain).steps
-        final = args.steps or zoo_steps
         score(arm_name(None), {zoo_steps: f"maskdp-{args.domain}"}, args.domain, args.limit, path, zoo_steps)
         for ratio in args.ratios:
             along = train(args.domain, ratio, final, tuple(args.snapshot_at))
             score(arm_name(ratio), along, args.domain, args.limit, path, final)
     report(args.domain, path)
-    paired(args.domain, path, args.steps or TrainConfig.zoo(args.domain).steps)
+    paired(args.domain, path, final)
 
 
 if __name__ == "__main__":

@@ -465,6 +465,8 @@ def test_the_masked_loss_decodes_only_the_masked_tokens_to_the_same_loss_and_gra
         params = [p for p in model.parameters() if p.requires_grad]
         for g_fast, g_full in zip(torch.autograd.grad(fast, params), torch.autograd.grad(full, params)):
             torch.testing.assert_close(g_fast, g_full, atol=1e-6, rtol=1e-4)
+    with pytest.raises(ValueError, match="mask ratio is a fraction"):
+        model.random_masking(4, T, rng, ratio=1.0)
     uneven = visible.clone()
     uneven[0, 0::2] = True  # row 0 hides no state: the rows differ, so every token is decoded
     torch.testing.assert_close(

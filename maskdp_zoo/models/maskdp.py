@@ -53,6 +53,8 @@ class MaskDPModel(nn.Module):
         """
         if ratio is None:
             ratio = rng.choice(np.asarray(self.cfg.mask_ratios, dtype=float), size=1)[0]
+        elif not 0.0 <= float(ratio) < 1.0:
+            raise ValueError(f"a mask ratio is a fraction in [0, 1); got {ratio}")
         n_keep = max(1, int(np.round(T * (1.0 - ratio))))
         keep_s = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep  # a random n_keep-subset per row
         keep_a = np.argsort(rng.random((batch_size, T)), axis=1) < n_keep
