@@ -79,6 +79,19 @@ def test_the_actor_only_variant_leaves_the_critic_trunk_at_random():
         OfflineTD3.from_source("maskdp-walker", "walk", pretrained="critic")
 
 
+def test_the_decoder_actor_variant_pretrains_the_actor_trunk_only():
+    from maskdp_zoo.zoo.finetune import make_policy
+
+    src = MaskDP.from_pretrained("maskdp-walker")
+    p = make_policy("maskdp-decoder-actor", "walker", "walk")
+    assert (p.config.pretrained, p.config.decoder_blocks) == ("actor", src.config.decoder_depth)
+    decoder = src.model.decoder.state_dict()
+    for trunk, copied in ((p.actor.trunk, True), (p.actor_target.trunk, True), (p.critic.trunk, False)):
+        assert trunk.decoder is not None
+        same = [torch.equal(v, decoder[k]) for k, v in trunk.decoder.state_dict().items() if v.dim() == 2]
+        assert all(same) if copied else not any(same)
+
+
 def test_the_decoder_trunk_reads_the_action_maskdp_inpaints(tmp_path):
     """With MaskDP's own action head on it, the decoder variant's actor is MaskDP inpainting
     the last step's action from the window's states: bidirectional over a full window, and

@@ -269,15 +269,25 @@ def test_rerunning_a_finished_model_keeps_its_export_and_card(zoo, tmp_path):
         and (out / "model.safetensors").read_bytes() == weights
     )
     config = json.loads((out / "config.json").read_text())
-    recipe = dict(steps=20, batch_size=8, lr=1e-3, seed=0, scale="tiny")
+    trained_on = json.loads((out / "training.json").read_text())["data"]
+    assert set(trained_on) == {"cheetah-run", "cheetah-run_backward"}
+    recipe = dict(steps=20, batch_size=8, lr=1e-3, seed=0, scale="tiny", data=trained_on)
     assert already_exported(out, config, **recipe)
+    rebuilt = {**trained_on, "cheetah-run": "0" * 64}  # that task's data was rebuilt (on a new expert, say)
+    assert not already_exported(out, config, **{**recipe, "data": rebuilt})
+    assert not already_exported(out, config, **{**recipe, "data": {}})
     assert not already_exported(out, config, **{**recipe, "steps": 40})  # a longer budget trains on
     assert not already_exported(out, {**config, "width": 64}, **recipe)  # another config retrains
+    legacy = {k: v for k, v in json.loads((out / "training.json").read_text()).items() if k != "data"}
+    (out / "training.json").write_text(json.dumps(legacy))  # an export that does not say what it was trained on
+    assert not already_exported(out, config, **recipe)
     mdp = json.loads((zoo / "checkpoints" / "maskdp-cheetah" / "config.json").read_text())
     shutil.copytree(zoo / "checkpoints" / "maskdp-cheetah", tmp_path / "maskdp-cheetah")
     (tmp_path / "maskdp-cheetah" / "config.json").write_text(
         json.dumps({k: v for k, v in mdp.items() if k != "query_window"})
     )
+    training = json.loads((tmp_path / "maskdp-cheetah" / "training.json").read_text())
+    (tmp_path / "maskdp-cheetah" / "training.json").write_text(json.dumps({**training, **recipe}))
     assert already_exported(tmp_path / "maskdp-cheetah", {**mdp, "goal_slack": 7}, **recipe)  # acting fields and
     # fields added since (at their defaults) need no retraining
     assert not already_exported(tmp_path / "nothing-here", config, **recipe)

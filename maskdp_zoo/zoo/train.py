@@ -19,7 +19,7 @@ from maskdp_envs import stack
 from maskdp_envs.tasks import TASKS, task_spec
 from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
-from maskdp_zoo.fileio import atomic_write_text
+from maskdp_zoo.fileio import atomic_write_text, sha256
 from maskdp_zoo.hub import bundled_dir
 from maskdp_zoo.models.configs import ACTING_FIELDS, CONFIGS, ZOO_STEPS, preset  # noqa: F401 - ZOO_STEPS re-exported
 from maskdp_zoo.policies import POLICY_CLASSES
@@ -58,6 +58,14 @@ def domain_dataset(
     return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
 
 
+def data_identity(domain: str, root=None, data: str = "near-expert") -> dict[str, str]:
+    """What a model was trained on, as its training.json records it: the sha256 of each task's
+    dataset metadata.json, which names the expert and its return, the seeds, the episode count
+    and the software stack. A dataset rebuilt on another expert changes it; a deterministic
+    rebuild on the same one does not."""
+    return {f"{domain}-{t}": sha256(dataset_dir(domain, t, data, root) / "metadata.json") for t in TASKS[domain]}
+
+
 def train_zoo_model(
     model_type: str,
     domain: str,
@@ -83,8 +91,10 @@ def train_zoo_model(
     dataset = domain_dataset(domain, data_root, episodes, data=data)
     cfg = preset(model_type, scale, obs_dim=spec.obs_dim, action_dim=spec.action_dim, domain=domain, **config_fields)
     out = Path(export_root) if export_root else bundled_dir() / name
-    if already_exported(out, cfg.to_dict(), steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale):
-        print(f"{name}: {out} already holds this config trained with this recipe; kept as it is (with its card)")
+    recipe = dict(steps=steps, batch_size=batch_size, lr=lr, seed=seed, scale=scale)
+    trained_on = data_identity(domain, data_root, data)
+    if already_exported(out, cfg.to_dict(), data=trained_on, **recipe):
+        print(f"{name}: {out} already holds this config trained with this recipe on this data; kept (with its card)")
         return out
     run_dir = Path(run_root) / name
     seeded_init = initial_weights_seeded(run_dir, seed)
@@ -130,6 +140,7 @@ def train_zoo_model(
                 "episodes": len(dataset),
                 "env_steps": dataset.num_steps,
                 "tasks": dataset.task_names,
+                "data": trained_on,
             },
             indent=2,
         )
@@ -153,10 +164,12 @@ def initial_weights_seeded(run_dir: Path, seed: int) -> bool:
         return False
 
 
-def already_exported(out: Path, config: dict, **recipe) -> bool:
+def already_exported(out: Path, config: dict, *, data: dict, **recipe) -> bool:
     """True when `out` holds a finished export of this config (acting fields aside, and
     fields added since with their defaults) and recipe, so that rerunning a queue does not
-    rewrite a card whose results were measured since."""
+    rewrite a card whose results were measured since. The recipe includes `data`
+    (`data_identity`): an export whose training.json does not record the same data, or none,
+    is trained again, since its data may have been rebuilt since (on a new expert, say)."""
     try:
         training = json.loads((out / "training.json").read_text())
         exported = json.loads((out / "config.json").read_text())
@@ -166,7 +179,8 @@ def already_exported(out: Path, config: dict, **recipe) -> bool:
     defaults = CONFIGS[config["model_type"]].to_dict() if config.get("model_type") in CONFIGS else {}
     exported = {**json.loads(json.dumps(defaults)), **exported}
     same_config = all(exported.get(k) == v for k, v in config.items() if k not in ("acting",) + ACTING_FIELDS)
-    return same_config and all(training.get(k) == v for k, v in recipe.items())
+    same_recipe = all(training.get(k) == v for k, v in recipe.items())
+    return same_config and same_recipe and training.get("data") == data
 
 
 def model_card(
