@@ -29,9 +29,9 @@ queue() {
   done
 }
 
-# Balanced by measured cost at the zoo preset (1 thread, 40k steps): MaskDP ~100-120 min,
-# Goal-GPT ~60-80, GPT ~100, Goal-MLP ~10. A domain finishes before the next one starts.
-# Quadruped's experts are final below their targets; its zoo is trained on their data.
+# Balanced by measured cost at the zoo preset (1 thread, 40k steps, quadruped, the two queues
+# side by side): MaskDP 50 min, Goal-GPT 42, GPT 77, Goal-MLP 7 (the model cards' wall times).
+# A domain finishes before the next one starts.
 DOMAINS=${DOMAINS:-walker cheetah quadruped jaco}
 A=() B=()
 for d in $DOMAINS; do A+=("$d maskdp" "$d goal-gpt"); B+=("$d gpt" "$d goal-mlp"); done

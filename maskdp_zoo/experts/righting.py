@@ -5,7 +5,7 @@ the righting actor while the observed torso_upright is at or below a threshold, 
 other one everywhere else: one policy on the task's own observation, measured on the task's
 own random starts and reward.
 
-    maskdp-zoo train-expert --compose-righting RIGHTING_DIR --from checkpoints/td3-quadruped-walk \\
+    maskdp-zoo train-expert --compose-righting RIGHTING_DIR --from UPRIGHT_DIR \\
         --export-dir OUT --switch-at 0.0 --episodes 20
 """
 
