@@ -167,9 +167,9 @@ def initial_weights_seeded(run_dir: Path, seed: int) -> bool:
 def already_exported(out: Path, config: dict, *, data: dict, **recipe) -> bool:
     """True when `out` holds a finished export of this config (acting fields aside, and
     fields added since with their defaults) and recipe, so that rerunning a queue does not
-    rewrite a card whose results were measured since. The recipe includes `data`
-    (`data_identity`): an export whose training.json does not record the same data, or none,
-    is trained again, since its data may have been rebuilt since (on a new expert, say)."""
+    rewrite a card whose results were measured since. `data` is `data_identity` of the data
+    at hand: an export whose training.json records other data, or none, is trained again,
+    since its data may have been rebuilt since (on a new expert, say)."""
     try:
         training = json.loads((out / "training.json").read_text())
         exported = json.loads((out / "config.json").read_text())
