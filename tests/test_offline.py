@@ -92,6 +92,27 @@ def test_the_decoder_actor_variant_pretrains_the_actor_trunk_only():
         assert all(same) if copied else not any(same)
 
 
+def test_the_trunk_learning_rate_scale_puts_the_trunks_in_their_own_optimiser_group():
+    from maskdp_zoo.training.fit import TrainConfig, make_optimizer
+    from maskdp_zoo.zoo.finetune import make_policy
+
+    p = make_policy("maskdp-decoder-trunk-lr0.3", "walker", "walk")
+    assert p.config.trunk_lr_scale == 0.3
+    opt = make_optimizer(p, TrainConfig(lr=1e-4), torch.device("cpu"))
+    slow, fast = opt.param_groups
+    trunks = {id(q) for net in (p.actor, p.critic) for q in net.trunk.parameters()}
+    assert {id(q) for q in slow["params"]} == trunks and slow["lr"] == pytest.approx(3e-5)
+    assert fast["lr"] == 1e-4 and {id(q) for q in p.actor.head.parameters()} <= {id(q) for q in fast["params"]}
+    assert len(slow["params"]) + len(fast["params"]) == len(list(p.parameters()))
+    # the default keeps one group at the run's rate
+    (only,) = make_optimizer(scratch(), TrainConfig(lr=1e-4), torch.device("cpu")).param_groups
+    assert only["lr"] == 1e-4
+    with pytest.raises(ValueError, match="trunk_lr_scale must be > 0"):
+        scratch(trunk_lr_scale=0.0)
+    with pytest.raises(ValueError, match="trunk_lr_scale"):
+        OfflineTD3Config(network="mlp", trunk_lr_scale=2.0)
+
+
 def test_the_decoder_trunk_reads_the_action_maskdp_inpaints(tmp_path):
     """With MaskDP's own action head on it, the decoder variant's actor is MaskDP inpainting
     the last step's action from the window's states: bidirectional over a full window, and

@@ -161,7 +161,13 @@ def _check_fields(what: str, config) -> None:
 
 # Fields this version added, with the value every checkpoint saved before them implies (the
 # only behaviour the code had then): such a checkpoint loads with that value.
-ADDED_FIELDS = {"attention": "causal", "pretrained": "actor+critic", "decoder_blocks": 0, "decoder_window": 0}
+ADDED_FIELDS = {
+    "attention": "causal",
+    "pretrained": "actor+critic",
+    "decoder_blocks": 0,
+    "decoder_window": 0,
+    "trunk_lr_scale": 1.0,
+}
 
 # Fields older checkpoints have that this version dropped, with the only value it still
 # supports: a checkpoint that used another value cannot be loaded faithfully.
@@ -249,6 +255,9 @@ class OfflineTD3Config(ModelConfig):
     pretrained: str = "actor+critic"
     """Which trunks start from `source`: "actor+critic" (the paper's), or "actor" (the critic's
     trunk at random, as scratch's). Unused where `init` is "scratch"."""
+    trunk_lr_scale: float = 1.0
+    """The trunks' learning rate over the heads' (`parameter_groups`): the embeddings,
+    transformer, decoder and mask token of the actor and critic. 1 trains everything alike."""
     objective: str = "td3"
     """"td3": offline TD3; "td3+bc": TD3 with TD3+BC's behaviour-cloning term (Fujimoto & Gu,
     2021); "bc": behaviour cloning of the data's actions, no critic."""
@@ -282,6 +291,8 @@ class OfflineTD3Config(ModelConfig):
                 f"decoder_window must be 0, or at least context ({self.context}) with decoder_blocks > 0; "
                 f"got decoder_window={self.decoder_window}, decoder_blocks={self.decoder_blocks}"
             )
+        if not self.trunk_lr_scale > 0 or (self.network == "mlp" and self.trunk_lr_scale != 1.0):
+            raise ValueError(f"trunk_lr_scale must be > 0, and 1 for an MLP (no trunk); got {self.trunk_lr_scale}")
         if not 0.0 < self.discount <= 1.0 or not 0.0 < self.tau <= 1.0:
             raise ValueError(f"discount and tau must lie in (0, 1]; got {self.discount}, {self.tau}")
         if self.policy_delay < 1 or self.policy_noise < 0 or self.noise_clip < 0 or self.bc_alpha < 0:

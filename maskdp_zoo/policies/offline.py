@@ -125,6 +125,20 @@ class OfflineTD3(Policy):
             self.critic_target.load_state_dict(self.critic.state_dict())
 
     # ------------------------------------------------------------------ training
+    def parameter_groups(self, lr: float) -> list[dict]:
+        """The optimiser's groups (`fit`'s `make_optimizer`): the trunks at lr x
+        `trunk_lr_scale`, the heads at lr. One group when the scale is 1."""
+        scale = self.config.trunk_lr_scale
+        if scale == 1.0:
+            return [{"params": list(self.parameters()), "lr": lr}]
+        nets = [self.actor] + ([self.critic] if self.critic is not None else [])
+        trunk = {id(p) for net in nets for p in net.trunk.parameters()}
+        params = list(self.parameters())
+        return [
+            {"params": [p for p in params if id(p) in trunk], "lr": lr * scale},
+            {"params": [p for p in params if id(p) not in trunk], "lr": lr},
+        ]
+
     def sample_batch(self, dataset, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
         """Transitions s_t -> s_t+1 drawn uniformly from all episodes, each with the window of
         its last `context` steps (fewer at an episode's start, right-padded): the current

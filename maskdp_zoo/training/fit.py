@@ -277,14 +277,17 @@ def check_dataset(policy, dataset) -> str | None:
 
 
 def make_optimizer(policy, cfg: TrainConfig, device: torch.device) -> torch.optim.Optimizer:
-    """Adam (AdamW when weight_decay > 0) over the policy's parameters. On CPU and CUDA it is
+    """Adam (AdamW when weight_decay > 0) over the policy's parameters, in the groups (and
+    learning rates) its `parameter_groups(lr)` gives where it has one. On CPU and CUDA it is
     torch's fused kernel, one call per step instead of a Python loop over every tensor: the
     same update up to float rounding, 5x faster on the zoo's model (`benchmarks/model_speed.py`)."""
     opt_cls, extra = (
         (torch.optim.AdamW, {"weight_decay": cfg.weight_decay}) if cfg.weight_decay > 0 else (torch.optim.Adam, {})
     )
     extra["fused"] = torch.device(device).type in FUSED_DEVICES
-    return opt_cls(policy.parameters(), lr=cfg.lr, betas=tuple(cfg.betas), **extra)
+    groups = getattr(policy, "parameter_groups", None)
+    params = groups(cfg.lr) if groups is not None else policy.parameters()
+    return opt_cls(params, lr=cfg.lr, betas=tuple(cfg.betas), **extra)
 
 
 def check_finite(step: int, loss: torch.Tensor, policy, run_dir) -> None:

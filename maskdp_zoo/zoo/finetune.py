@@ -37,13 +37,17 @@ METHODS = (
     "maskdp-decoder",
     "maskdp-decoder-window",
     "maskdp-decoder-actor",
+    "maskdp-decoder-trunk-lr3",
+    "maskdp-decoder-trunk-lr0.3",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
 # maskdp-decoder: the trunks are MaskDP's encoder and decoder (GPT's depth), the actor reading the
 # action slot MaskDP inpaints; maskdp-decoder-window: so, with the decoder over the source's full
 # context, the window's steps followed by mask tokens (the query shape it was pretrained on);
-# maskdp-decoder-actor: the decoder trunk for the actor only, the critic's (same shape) at random
+# maskdp-decoder-actor: the decoder trunk for the actor only, the critic's (same shape) at random;
+# maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate
+TRUNK_LR_SCALES = {"maskdp-decoder-trunk-lr3": 3.0, "maskdp-decoder-trunk-lr0.3": 0.3}
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -85,7 +89,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
         )
     if method == "maskdp-actor":
         return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
-    if method in ("maskdp-decoder", "maskdp-decoder-window", "maskdp-decoder-actor"):
+    if method.startswith("maskdp-decoder"):
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         window = src["context"] if method == "maskdp-decoder-window" else 0
         return OfflineTD3.from_source(
@@ -96,6 +100,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
             decoder_blocks=src["decoder_depth"],
             decoder_window=window,
             pretrained="actor" if method == "maskdp-decoder-actor" else "actor+critic",
+            trunk_lr_scale=TRUNK_LR_SCALES.get(method, 1.0),
         )
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
