@@ -92,6 +92,22 @@ def test_the_decoder_actor_variant_pretrains_the_actor_trunk_only():
         assert all(same) if copied else not any(same)
 
 
+def test_the_mixed_variants_start_from_the_maskdp_pretrained_on_mixed_data():
+    from maskdp_zoo.zoo.finetune import MIXED_SOURCE, make_policy
+
+    src = MaskDP.from_pretrained(MIXED_SOURCE.format(domain="walker"))
+    near = MaskDP.from_pretrained("maskdp-walker")
+    for method, decoder in (("maskdp-mixed", 0), ("maskdp-mixed-decoder", src.config.decoder_depth)):
+        p = make_policy(method, "walker", "walk")
+        assert p.config.source == MIXED_SOURCE.format(domain="walker") and p.config.decoder_blocks == decoder
+        for trunk in (p.actor.trunk, p.critic.trunk):
+            for k, v in src.model.encoder.state_dict().items():
+                assert torch.equal(trunk.transformer.state_dict()[k], v)
+                if v.dim() == 2:  # another model than the near-expert one
+                    assert not torch.equal(near.model.encoder.state_dict()[k], v)
+        torch.testing.assert_close(p.state_std, src.state_std)
+
+
 def test_the_trunk_learning_rate_scale_puts_the_trunks_in_their_own_optimiser_group():
     from maskdp_zoo.training.fit import TrainConfig, make_optimizer
     from maskdp_zoo.zoo.finetune import make_policy

@@ -39,6 +39,8 @@ METHODS = (
     "maskdp-decoder-actor",
     "maskdp-decoder-trunk-lr3",
     "maskdp-decoder-trunk-lr0.3",
+    "maskdp-mixed",
+    "maskdp-mixed-decoder",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
@@ -46,8 +48,10 @@ METHODS = (
 # action slot MaskDP inpaints; maskdp-decoder-window: so, with the decoder over the source's full
 # context, the window's steps followed by mask tokens (the query shape it was pretrained on);
 # maskdp-decoder-actor: the decoder trunk for the actor only, the critic's (same shape) at random;
-# maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate
+# maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate;
+# maskdp-mixed(-decoder): as maskdp(-decoder), from the MaskDP pretrained on the domain's mixed data
 TRUNK_LR_SCALES = {"maskdp-decoder-trunk-lr3": 3.0, "maskdp-decoder-trunk-lr0.3": 0.3}
+MIXED_SOURCE = "maskdp-mixed-small-{domain}"  # the MaskDP of docs/scaling.md, pretrained on `mixed` data
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -83,17 +87,20 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
     torch.manual_seed(seed)
     if method in ("maskdp", "gpt"):
         return OfflineTD3.from_source(f"{method}-{domain}", task, domain=domain, context=context)
+    if method == "maskdp-mixed":
+        return OfflineTD3.from_source(MIXED_SOURCE.format(domain=domain), task, domain=domain, context=context)
     if method == "maskdp-bidir":
         return OfflineTD3.from_source(
             f"maskdp-{domain}", task, domain=domain, context=context, attention="bidirectional"
         )
     if method == "maskdp-actor":
         return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
-    if method.startswith("maskdp-decoder"):
-        src = json.loads(_bundled(f"maskdp-{domain}").read_text())
+    if "decoder" in method:
+        source = MIXED_SOURCE.format(domain=domain) if method == "maskdp-mixed-decoder" else f"maskdp-{domain}"
+        src = json.loads(_bundled(source).read_text())
         window = src["context"] if method == "maskdp-decoder-window" else 0
         return OfflineTD3.from_source(
-            f"maskdp-{domain}",
+            source,
             task,
             domain=domain,
             context=context,
