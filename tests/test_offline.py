@@ -155,6 +155,39 @@ def test_the_decoder_trunk_reads_the_action_maskdp_inpaints(tmp_path):
         OfflineTD3.from_source("maskdp-walker", "walk", decoder_blocks=depth + 1)
 
 
+def test_an_actor_reading_past_actions_is_maskdp_inpainting_the_current_action_from_them():
+    """With MaskDP's action head, the states+actions actor over a bidirectional window is
+    MaskDP inpainting the last action with every earlier action visible; the current action
+    in the batch is never read, and acting feeds back the actions it took."""
+    src = MaskDP.from_pretrained("maskdp-walker")
+    p = OfflineTD3.from_source(
+        "maskdp-walker", "walk", context=3, attention="bidirectional",
+        decoder_blocks=src.config.decoder_depth, actor_reads="states+actions",
+    )  # fmt: skip
+    p.actor.head.load_state_dict(src.model.action_head.state_dict())
+    torch.manual_seed(0)
+    states, actions = torch.randn(2, 3, 24), torch.rand(2, 3, 6) * 2 - 1
+    known_a = torch.tensor([True, True, False]).expand(2, 3)
+    with torch.no_grad():
+        _, inpainted = src.model.inpaint(states, actions, torch.ones(2, 3, dtype=torch.bool), known_a)
+        full = torch.full((2,), 3)
+        torch.testing.assert_close(p.actor(states, full, actions), inpainted[:, -1])
+        other = actions.clone()
+        other[:, -1] = 0.9
+        torch.testing.assert_close(p.actor(states, full, other), inpainted[:, -1])
+        assert not torch.allclose(p.actor(states, full, actions * 0), inpainted[:, -1])
+    # acting: step k's window holds the last states and the actions act() returned after them
+    obs = np.random.default_rng(0).normal(size=(4, 24)).astype(np.float32) * 0.1
+    p.reset()
+    taken = [p.act(o) for o in obs]
+    s = p.normalize(torch.from_numpy(obs[1:]))[None]
+    a = torch.from_numpy(np.stack(taken[1:]))[None]  # its last (the current) is not read
+    with torch.no_grad():
+        np.testing.assert_allclose(taken[-1], p.actor(s, torch.tensor([3]), a)[0].numpy(), atol=1e-6)
+    with pytest.raises(ValueError, match="actor_reads"):
+        OfflineTD3Config(network="mlp", actor_reads="states+actions")
+
+
 def test_the_decoder_window_is_maskdp_continuing_a_trajectory_from_its_first_steps(tmp_path):
     """With `decoder_window` N and MaskDP's own action head, the actor is MaskDP inpainting an
     N-step trajectory of which only the window's states are known, read at the window's last

@@ -108,6 +108,19 @@ class Trunk(nn.Module):
             return last_valid(h, lengths - 1)
         return self._decode(h, self.mask_token.to(h.dtype).expand_as(h), lengths)
 
+    def with_past_actions(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
+        """As `states_only`, with the actions of the window's earlier steps visible too: the
+        tokens s0 a0 ... s_t, the last step's action kept out of every attention (whatever
+        `actions` holds there) -> the features of its state token, or, through the decoder,
+        of its action slot filled with the mask token [B, W]."""
+        x = interleave(self.state_embed(states), self.action_embed(actions))
+        h = self._run(self.transformer, x + self.pos_table[: x.shape[1]], 2 * lengths - 1)
+        if self.decoder is None:
+            return last_valid(h, 2 * lengths - 2)
+        current = F.one_hot(lengths - 1, states.shape[1]).bool()[..., None]
+        a_tok = torch.where(current, self.mask_token.to(h.dtype), h[:, 1::2])
+        return self._decode(h[:, 0::2], a_tok, lengths)
+
     def last_pair(self, states: torch.Tensor, actions: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
         """states [B, T, D], actions [B, T, A] (right-padded to lengths [B]), interleaved
         s0 a0 s1 a1 ... -> the features of each row's last action token [B, W]."""
@@ -119,14 +132,18 @@ class Trunk(nn.Module):
 
 
 class TransformerActor(nn.Module):
-    def __init__(self, trunk: Trunk, width: int, action_dim: int):
+    def __init__(self, trunk: Trunk, width: int, action_dim: int, reads_actions: bool = False):
         super().__init__()
         self.trunk = trunk
+        self.reads_actions = reads_actions
         self.head = head(width, action_dim, tanh=True)
         init_weights(self.head)
 
-    def forward(self, states: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-        """states [B, T, D] (right-padded), lengths [B] -> actions [B, A] in [-1, 1]."""
+    def forward(self, states: torch.Tensor, lengths: torch.Tensor, actions: torch.Tensor | None = None) -> torch.Tensor:
+        """states [B, T, D] (right-padded), lengths [B] -> actions [B, A] in [-1, 1]. An actor
+        that reads actions needs `actions` [B, T, A], those taken at the earlier steps."""
+        if self.reads_actions:
+            return self.head(self.trunk.with_past_actions(states, actions, lengths))
         return self.head(self.trunk.states_only(states, lengths))
 
 
@@ -154,7 +171,7 @@ class MLPActor(nn.Module):
         super().__init__()
         self.net = _mlp(obs_dim, width, action_dim)
 
-    def forward(self, states, lengths) -> torch.Tensor:
+    def forward(self, states, lengths, actions=None) -> torch.Tensor:
         return torch.tanh(self.net(last_valid(states, lengths - 1)))
 
 
@@ -181,4 +198,5 @@ def build(cfg) -> tuple[nn.Module, nn.Module | None]:
         init_weights(t)
         return t
 
-    return TransformerActor(trunk(), W, A), TransformerCritic(trunk(), W) if with_critic else None
+    actor = TransformerActor(trunk(), W, A, reads_actions=cfg.actor_reads == "states+actions")
+    return actor, TransformerCritic(trunk(), W) if with_critic else None

@@ -167,6 +167,7 @@ ADDED_FIELDS = {
     "decoder_blocks": 0,
     "decoder_window": 0,
     "trunk_lr_scale": 1.0,
+    "actor_reads": "states",
 }
 
 # Fields older checkpoints have that this version dropped, with the only value it still
@@ -223,6 +224,7 @@ NETWORKS = ("transformer", "mlp")
 INITS = ("maskdp", "gpt", "scratch")
 ATTENTIONS = ("causal", "bidirectional")
 PRETRAINED_TRUNKS = ("actor+critic", "actor")
+ACTOR_READS = ("states", "states+actions")
 
 
 @dataclass
@@ -255,6 +257,10 @@ class OfflineTD3Config(ModelConfig):
     pretrained: str = "actor+critic"
     """Which trunks start from `source`: "actor+critic" (the paper's), or "actor" (the critic's
     trunk at random, as scratch's). Unused where `init` is "scratch"."""
+    actor_reads: str = "states"
+    """"states": the actor reads the window's states (the paper's); "states+actions": also the
+    actions taken at the window's earlier steps, as MaskDP's closed-loop acting sees them (the
+    current step's action, the one it chooses, stays hidden)."""
     trunk_lr_scale: float = 1.0
     """The trunks' learning rate over the heads' (`parameter_groups`): the embeddings,
     transformer, decoder and mask token of the actor and critic. 1 trains everything alike."""
@@ -276,6 +282,7 @@ class OfflineTD3Config(ModelConfig):
             ("objective", OBJECTIVES),
             ("attention", ATTENTIONS),
             ("pretrained", PRETRAINED_TRUNKS),
+            ("actor_reads", ACTOR_READS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}; got {getattr(self, name)!r}")
@@ -290,6 +297,11 @@ class OfflineTD3Config(ModelConfig):
             raise ValueError(
                 f"decoder_window must be 0, or at least context ({self.context}) with decoder_blocks > 0; "
                 f"got decoder_window={self.decoder_window}, decoder_blocks={self.decoder_blocks}"
+            )
+        if self.actor_reads != "states" and (self.network != "transformer" or self.decoder_window):
+            raise ValueError(
+                f"actor_reads={self.actor_reads!r} needs a transformer actor without decoder_window; got "
+                f"network={self.network!r}, decoder_window={self.decoder_window}"
             )
         if not self.trunk_lr_scale > 0 or (self.network == "mlp" and self.trunk_lr_scale != 1.0):
             raise ValueError(f"trunk_lr_scale must be > 0, and 1 for an MLP (no trunk); got {self.trunk_lr_scale}")

@@ -39,7 +39,8 @@ class OfflineTD3(Policy):
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = None if self.critic is None else copy.deepcopy(self.critic).requires_grad_(False)
         self.register_buffer("num_updates", torch.zeros((), dtype=torch.int64))
-        self._windows: dict[int, deque] = {}
+        self._windows: dict[int, deque] = {}  # env -> its last `context` states
+        self._taken: dict[int, deque] = {}  # env -> the actions it took after them
         self._actor_logs: dict[str, float] = {}
         self._flat = None
 
@@ -189,7 +190,7 @@ class OfflineTD3(Policy):
         last = F.one_hot(n - 1, s.shape[1]).bool()[..., None]  # [B, T, 1], the window's last pair
         data_action = a[torch.arange(len(a)), n - 1]
         if cfg.objective == "bc":
-            bc = (self.actor(s, n) - data_action).pow(2).mean()
+            bc = (self.actor(s, n, a) - data_action).pow(2).mean()
             return bc, {"loss": bc.item(), "bc_loss": bc.item()}
 
         # Critics: clipped double Q with target policy smoothing.
@@ -197,7 +198,7 @@ class OfflineTD3(Policy):
             s2, n2 = self.normalize(batch["next_states"]), batch["next_lengths"]
             last2 = F.one_hot(n2 - 1, s2.shape[1]).bool()[..., None]
             noise = (torch.randn_like(data_action) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
-            next_action = (self.actor_target(s2, n2) + noise).clamp(-1.0, 1.0)
+            next_action = (self.actor_target(s2, n2, batch["next_actions"]) + noise).clamp(-1.0, 1.0)
             a2 = torch.where(last2, next_action[:, None], batch["next_actions"])
             q1_t, q2_t = self.critic_target(s2, a2, n2)
             target = batch["reward"] + cfg.discount * torch.minimum(q1_t, q2_t)
@@ -209,7 +210,7 @@ class OfflineTD3(Policy):
 
         # Delayed actor step: up Q1 of its own action, the critic's weights held fixed.
         if int(self.num_updates) % cfg.policy_delay == 0:
-            pi = self.actor(s, n)
+            pi = self.actor(s, n, a)
             frozen = {k: v.detach() for k, v in self.critic.named_parameters()}
             q = functional_call(self.critic, frozen, (s, torch.where(last, pi[:, None], a), n))[0]
             if cfg.objective == "td3+bc":
@@ -237,9 +238,11 @@ class OfflineTD3(Policy):
         super().reset(env_ids)
         if env_ids is None:
             self._windows.clear()
+            self._taken.clear()
         else:
             for i in np.atleast_1d(env_ids):
                 self._windows.pop(int(i), None)
+                self._taken.pop(int(i), None)
 
     @torch.no_grad()
     def act(self, observation, kind: str | None = None) -> np.ndarray:
@@ -249,17 +252,20 @@ class OfflineTD3(Policy):
         obs, batched = self._check_flat(observation)
         T = self.config.context
         states = torch.zeros(len(obs), T, self.config.obs_dim)
+        taken = torch.zeros(len(obs), T, self.config.action_dim)
         lengths = torch.zeros(len(obs), dtype=torch.int64)
         for i, o in enumerate(obs):
             window = self._windows.setdefault(i, deque(maxlen=T))
             window.append(o)
             lengths[i] = len(window)
             states[i, : len(window)] = torch.from_numpy(np.stack(window))
+            if len(window) > 1:  # the actions taken after the window's earlier states
+                taken[i, : len(window) - 1] = torch.from_numpy(np.stack(list(self._taken[i])[1 - len(window) :]))
         was_training = self.training
         self.eval()
         try:
             actions = self.actor(
-                self.normalize(states) * (torch.arange(T)[None, :, None] < lengths[:, None, None]), lengths
+                self.normalize(states) * (torch.arange(T)[None, :, None] < lengths[:, None, None]), lengths, taken
             )
         finally:
             self.train(was_training)
@@ -268,6 +274,8 @@ class OfflineTD3(Policy):
             bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
             self.reset(bad)
             raise FloatingPointError(f"the actor produced non-finite actions for env(s) {bad.tolist()}")
+        for i, action in enumerate(actions):
+            self._taken.setdefault(i, deque(maxlen=T)).append(action)
         return actions if batched else actions[0]
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True, kind=None):

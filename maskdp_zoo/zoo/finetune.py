@@ -41,6 +41,7 @@ METHODS = (
     "maskdp-decoder-trunk-lr0.3",
     "maskdp-mixed",
     "maskdp-mixed-decoder",
+    "maskdp-decoder-history",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
@@ -49,7 +50,8 @@ METHODS = (
 # context, the window's steps followed by mask tokens (the query shape it was pretrained on);
 # maskdp-decoder-actor: the decoder trunk for the actor only, the critic's (same shape) at random;
 # maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate;
-# maskdp-mixed(-decoder): as maskdp(-decoder), from the MaskDP pretrained on the domain's mixed data
+# maskdp-mixed(-decoder): as maskdp(-decoder), from the MaskDP pretrained on the domain's mixed data;
+# maskdp-decoder-history: the decoder trunk, its actor also reading the actions taken at the window's earlier steps
 TRUNK_LR_SCALES = {"maskdp-decoder-trunk-lr3": 3.0, "maskdp-decoder-trunk-lr0.3": 0.3}
 MIXED_SOURCE = "maskdp-mixed-small-{domain}"  # the MaskDP of docs/scaling.md, pretrained on `mixed` data
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
@@ -108,6 +110,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
             decoder_window=window,
             pretrained="actor" if method == "maskdp-decoder-actor" else "actor+critic",
             trunk_lr_scale=TRUNK_LR_SCALES.get(method, 1.0),
+            actor_reads="states+actions" if method == "maskdp-decoder-history" else "states",
         )
     if method == "scratch":
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
