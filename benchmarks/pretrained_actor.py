@@ -7,13 +7,15 @@ With context 1, `gpt`'s actor reads the state token's output, where GPT's action
 predicts the action it was pretrained to clone; `maskdp-decoder`'s reads the masked action
 slot of one step, where MaskDP's action head inpaints it (`tests/test_offline.py` checks that
 this is MaskDP's own inpainting). `maskdp-decoder-window` decodes the step followed by mask
-tokens over MaskDP's whole pretraining context. `maskdp-history` is not an offline-RL actor:
-it is MaskDP inpainting the current action from the current state and the last `--history`
-steps' states and the actions it took, as its closed-loop acting sees them (in pretraining at
-least one action of every window is visible). Nothing is trained: each row is a zero-shot
-behaviour-cloning policy of the near-expert data the source was pretrained on, evaluated on
-the finetuning grid's episodes (reset seeds `EVAL_SEED` + j). The fresh-head actors the grid
-starts from are step 0 of its curves.
+tokens over MaskDP's whole pretraining context. `maskdp-history` is the decoder-trunk actor
+that also reads the window's earlier actions (`actor_reads="states+actions"`), over the last
+`--history` steps and the current one, with the bidirectional attention MaskDP was pretrained
+with: MaskDP inpainting the current action from those states and the actions it took, as its
+closed-loop acting sees them (in pretraining at least one action of every window is
+visible). Nothing is trained: each row is a zero-shot behaviour-cloning policy of the
+near-expert data the source was pretrained on, evaluated on the finetuning grid's episodes
+(reset seeds `EVAL_SEED` + j). The fresh-head actors the grid starts from are step 0 of its
+curves.
 """
 
 from __future__ import annotations
@@ -23,38 +25,21 @@ import json
 
 import torch
 
-from maskdp_zoo import from_pretrained
+from maskdp_zoo import OfflineTD3, from_pretrained
 from maskdp_zoo.evaluation.returns import episode_returns
 from maskdp_zoo.zoo.finetune import EVAL_SEED, make_policy
 
 SOURCES = {"gpt": "gpt", "maskdp-decoder": "maskdp", "maskdp-decoder-window": "maskdp", "maskdp-history": "maskdp"}
 
 
-class HistoryInpainting:
-    """MaskDP's action for the current state given the last `history` steps' states and its
-    own actions, all visible; a batch of envs acts at once (`episode_returns`)."""
-
-    def __init__(self, source, history: int):
-        self.source, self.history = source, history
-        self.reset()
-
-    def reset(self):
-        self.states, self.actions = [], []
-
-    @torch.no_grad()
-    def act(self, observation):
-        s = self.source.normalize(torch.as_tensor(observation, dtype=torch.float32))
-        self.states = (self.states + [s])[-(self.history + 1) :]
-        B, T = s.shape[0], len(self.states)
-        past = self.actions[len(self.actions) - (T - 1) :] if T > 1 else []
-        actions = torch.stack(past + [torch.zeros(B, self.source.config.action_dim)], 1)
-        known_actions = torch.ones(B, T, dtype=torch.bool)
-        known_actions[:, -1] = False
-        _, a = self.source.model.inpaint(
-            torch.stack(self.states, 1), actions, torch.ones(B, T, dtype=torch.bool), known_actions
-        )
-        self.actions.append(a[:, -1])
-        return a[:, -1].numpy()
+def history_actor(name: str, decoder_depth: int, domain: str, task: str, history: int):
+    """The decoder-trunk actor reading the window's earlier actions, with bidirectional
+    attention as MaskDP's encoder was pretrained with: with MaskDP's action head, it is MaskDP
+    inpainting the current action (`tests/test_offline.py`)."""
+    return OfflineTD3.from_source(
+        name, task, domain=domain, context=history + 1, attention="bidirectional",
+        decoder_blocks=decoder_depth, actor_reads="states+actions",
+    )  # fmt: skip
 
 
 def main():
@@ -72,11 +57,12 @@ def main():
         for method in args.methods:
             source = from_pretrained(f"{SOURCES[method]}-{domain}")
             if method == "maskdp-history":
-                policy = HistoryInpainting(source, args.history)
+                source_name = f"{SOURCES[method]}-{domain}"
+                policy = history_actor(source_name, source.config.decoder_depth, domain, task, args.history)
             else:
                 policy = make_policy(method, domain, task)
-                policy.actor.head.load_state_dict(source.model.action_head.state_dict())
-                policy.eval()
+            policy.actor.head.load_state_dict(source.model.action_head.state_dict())
+            policy.eval()
             r = episode_returns(policy, domain, task, args.episodes, EVAL_SEED)
             row = {"task": name, "method": method, "mean": round(float(r.mean()), 1)}
             rows.append({**row, "std": round(float(r.std()), 1), "episodes": args.episodes})

@@ -184,6 +184,8 @@ def test_an_actor_reading_past_actions_is_maskdp_inpainting_the_current_action_f
     a = torch.from_numpy(np.stack(taken[1:]))[None]  # its last (the current) is not read
     with torch.no_grad():
         np.testing.assert_allclose(taken[-1], p.actor(s, torch.tensor([3]), a)[0].numpy(), atol=1e-6)
+    with pytest.raises(ValueError, match="reads the window's actions"):
+        p.actor(states, full)
     with pytest.raises(ValueError, match="actor_reads"):
         OfflineTD3Config(network="mlp", actor_reads="states+actions")
 

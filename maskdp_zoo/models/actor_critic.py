@@ -143,6 +143,12 @@ class TransformerActor(nn.Module):
         """states [B, T, D] (right-padded), lengths [B] -> actions [B, A] in [-1, 1]. An actor
         that reads actions needs `actions` [B, T, A], those taken at the earlier steps."""
         if self.reads_actions:
+            if actions is None or actions.shape[:2] != states.shape[:2]:
+                got = None if actions is None else tuple(actions.shape)
+                raise ValueError(
+                    f"this actor reads the window's actions: need [B, T, A] beside states "
+                    f"{tuple(states.shape)}; got {got}"
+                )
             return self.head(self.trunk.with_past_actions(states, actions, lengths))
         return self.head(self.trunk.states_only(states, lengths))
 

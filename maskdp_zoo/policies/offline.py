@@ -252,14 +252,15 @@ class OfflineTD3(Policy):
         obs, batched = self._check_flat(observation)
         T = self.config.context
         states = torch.zeros(len(obs), T, self.config.obs_dim)
-        taken = torch.zeros(len(obs), T, self.config.action_dim)
+        reads_actions = self.config.actor_reads == "states+actions"
+        taken = torch.zeros(len(obs), T, self.config.action_dim) if reads_actions else None
         lengths = torch.zeros(len(obs), dtype=torch.int64)
         for i, o in enumerate(obs):
             window = self._windows.setdefault(i, deque(maxlen=T))
             window.append(o)
             lengths[i] = len(window)
             states[i, : len(window)] = torch.from_numpy(np.stack(window))
-            if len(window) > 1:  # the actions taken after the window's earlier states
+            if reads_actions and len(window) > 1:  # the actions taken after the window's earlier states
                 taken[i, : len(window) - 1] = torch.from_numpy(np.stack(list(self._taken[i])[1 - len(window) :]))
         was_training = self.training
         self.eval()
@@ -274,8 +275,9 @@ class OfflineTD3(Policy):
             bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
             self.reset(bad)
             raise FloatingPointError(f"the actor produced non-finite actions for env(s) {bad.tolist()}")
-        for i, action in enumerate(actions):
-            self._taken.setdefault(i, deque(maxlen=T)).append(action)
+        if reads_actions:
+            for i, action in enumerate(actions):
+                self._taken.setdefault(i, deque(maxlen=T)).append(action)
         return actions if batched else actions[0]
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True, kind=None):
