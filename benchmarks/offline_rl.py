@@ -95,11 +95,11 @@ def report(args, tasks) -> dict:
     return summary
 
 
-def aggregate(summary: dict, methods, against=("scratch", "gpt")) -> str:
+def aggregate(summary: dict, methods, against=("scratch", "gpt", "gpt-mixed")) -> str:
     """Every task at once, as rliable scores agents: each finished run's final return over the
     expert's, pooled over tasks and seeds; the IQM and mean with 95% stratified-bootstrap
     intervals (strata: the tasks), and the probability that a run of the method beats a run of
-    scratch or GPT on the same task (0.5: neither ahead). Methods missing a task are left out."""
+    scratch or a GPT on the same task (0.5: neither ahead). Methods missing a task are left out."""
     tasks = [s for s in summary.values() if s["methods"] and s["expert_return"]]
     finals = {}
     for m in methods:

@@ -15,6 +15,11 @@ import os
 # Headless rendering by default; a user's own choice wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+# The CPU code paths the recorded numbers were made on, before numpy loads OpenBLAS.
+from maskdp_envs import kernels  # noqa: E402
+
+kernels.pin()
+
 from maskdp_envs.registration import env_ids, register_all  # noqa: E402
 from maskdp_envs.tasks import TASKS, all_tasks, task_spec  # noqa: E402
 

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import torch
 
+from maskdp_envs import kernels
 from maskdp_zoo import OfflineTD3, OfflineTD3Config, TrajectoryDataset
 from maskdp_zoo.policies import MaskDP, from_pretrained
 
@@ -92,6 +93,17 @@ def test_the_decoder_actor_variant_pretrains_the_actor_trunk_only():
         assert all(same) if copied else not any(same)
 
 
+def assert_trunks_copy(p, src, net, near_net):
+    """Both trunks hold `net`'s weights (and `src`'s state scaling), and `net` is another model
+    than `near_net`, its near-expert counterpart."""
+    for trunk in (p.actor.trunk, p.critic.trunk):
+        for k, v in net.state_dict().items():
+            assert torch.equal(trunk.transformer.state_dict()[k], v)
+            if v.dim() == 2:
+                assert not torch.equal(near_net.state_dict()[k], v)
+    torch.testing.assert_close(p.state_std, src.state_std)
+
+
 def test_the_mixed_variants_start_from_the_maskdp_pretrained_on_mixed_data():
     from maskdp_zoo.zoo.finetune import MIXED_SOURCE, make_policy
 
@@ -100,12 +112,22 @@ def test_the_mixed_variants_start_from_the_maskdp_pretrained_on_mixed_data():
     for method, decoder in (("maskdp-mixed", 0), ("maskdp-mixed-decoder", src.config.decoder_depth)):
         p = make_policy(method, "walker", "walk")
         assert p.config.source == MIXED_SOURCE.format(domain="walker") and p.config.decoder_blocks == decoder
-        for trunk in (p.actor.trunk, p.critic.trunk):
-            for k, v in src.model.encoder.state_dict().items():
-                assert torch.equal(trunk.transformer.state_dict()[k], v)
-                if v.dim() == 2:  # another model than the near-expert one
-                    assert not torch.equal(near.model.encoder.state_dict()[k], v)
-        torch.testing.assert_close(p.state_std, src.state_std)
+        assert_trunks_copy(p, src, src.model.encoder, near.model.encoder)
+
+
+def test_gpt_mixed_starts_from_the_gpt_pretrained_on_the_same_mixed_data():
+    from maskdp_zoo.hub import resolve
+    from maskdp_zoo.policies import GPT
+    from maskdp_zoo.zoo.finetune import GPT_MIXED_SOURCE, MIXED_SOURCE, make_policy
+
+    name = GPT_MIXED_SOURCE.format(domain="walker")
+    src, near = GPT.from_pretrained(name), GPT.from_pretrained("gpt-walker")
+    assert "--data mixed" in (resolve(name) / "README.md").read_text()
+    maskdp_mixed = MaskDP.from_pretrained(MIXED_SOURCE.format(domain="walker"))
+    assert src.config.width == maskdp_mixed.config.width and src.config.context == maskdp_mixed.config.context
+    p = make_policy("gpt-mixed", "walker", "walk")
+    assert (p.config.source, p.config.init, p.config.depth) == (name, "gpt", src.config.depth)
+    assert_trunks_copy(p, src, src.model.transformer, near.model.transformer)
 
 
 def test_the_trunk_learning_rate_scale_puts_the_trunks_in_their_own_optimiser_group():
@@ -402,6 +424,7 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     card = (tmp_path / "export" / "README.md").read_text()
     assert f"{measured['return_mean']:.1f}" in card and f"Stored in {measured['dtype']}" in card
     assert "20 gradient steps at batch 16, seed 0" in card
+    assert f"CPU kernels: {kernels.describe()}." in card  # which code path made these bits
     from safetensors import safe_open
 
     with safe_open(str(tmp_path / "export" / "model.safetensors"), "pt") as f:

@@ -12,6 +12,7 @@ from safetensors.torch import load_file
 
 import maskdp_envs.suite as suite_mod
 import maskdp_zoo
+from maskdp_envs import kernels
 from maskdp_zoo.cli import main as cli
 from maskdp_zoo.evaluation.plots import all_charts
 from maskdp_zoo.evaluation.report import write
@@ -57,6 +58,7 @@ def test_zoo_checkpoints_are_fp16_with_cards_and_load_by_name(zoo):
     assert w["model.state_embed.weight"].dtype == torch.float16
     card = (zoo / "checkpoints" / "maskdp-cheetah" / "README.md").read_text()
     assert "cheetah-run, cheetah-run_backward" in card and "20 steps, batch 8" in card
+    assert kernels.cpu_isa() in card.split("; CPU kernels: ")[1].splitlines()[0]  # the code path of these weights
     assert json.loads((zoo / "checkpoints" / "gpt-cheetah" / "training.json").read_text())["steps"] == 20
     assert type(maskdp_zoo.from_pretrained("goal-gpt-cheetah")).__name__ == "GoalGPT"
 

@@ -4,7 +4,9 @@ Methods (every one trained by `fit` at the same batch and steps):
 
 - ``maskdp``: the transformer actor-critic with trunks from the bundled ``maskdp-<domain>``
   encoder, attention causal, trained by offline TD3;
-- ``gpt``: the same from the bundled ``gpt-<domain>`` transformer;
+- ``gpt``: the same from the bundled ``gpt-<domain>`` transformer; ``gpt-mixed`` from
+  ``gpt-mixed-small-<domain>``, pretrained on the domain's ``mixed`` data like
+  ``maskdp-mixed-small-<domain>``, the source of ``maskdp-mixed``/``maskdp-mixed-decoder``;
 - ``scratch``: MaskDP's encoder architecture at random initialisation;
 - ``mlp-td3``, ``mlp-td3+bc``, ``mlp-bc``: the 2x256 MLP agents a user would pick instead
   (offline TD3 is ExoRL's best on such data; TD3+BC; behaviour cloning).
@@ -42,6 +44,7 @@ METHODS = (
     "maskdp-mixed",
     "maskdp-mixed-decoder",
     "maskdp-decoder-history",
+    "gpt-mixed",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
@@ -51,9 +54,11 @@ METHODS = (
 # maskdp-decoder-actor: the decoder trunk for the actor only, the critic's (same shape) at random;
 # maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate;
 # maskdp-mixed(-decoder): as maskdp(-decoder), from the MaskDP pretrained on the domain's mixed data;
-# maskdp-decoder-history: the decoder trunk, its actor also reading the actions taken at the window's earlier steps
+# maskdp-decoder-history: the decoder trunk, its actor also reading the actions taken at the window's earlier steps;
+# gpt-mixed: as gpt, from the GPT pretrained on the domain's mixed data (the baseline for maskdp-mixed*)
 TRUNK_LR_SCALES = {"maskdp-decoder-trunk-lr3": 3.0, "maskdp-decoder-trunk-lr0.3": 0.3}
 MIXED_SOURCE = "maskdp-mixed-small-{domain}"  # the MaskDP of docs/scaling.md, pretrained on `mixed` data
+GPT_MIXED_SOURCE = "gpt-mixed-small-{domain}"  # the GPT of the same size, data, steps, batch and seed
 TRANSFORMER_LR, MLP_LR = 1e-4, 3e-4
 EVAL_SEED = 500_000  # evaluation episodes start from reset seeds no dataset recipe uses
 
@@ -89,8 +94,9 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
     torch.manual_seed(seed)
     if method in ("maskdp", "gpt"):
         return OfflineTD3.from_source(f"{method}-{domain}", task, domain=domain, context=context)
-    if method == "maskdp-mixed":
-        return OfflineTD3.from_source(MIXED_SOURCE.format(domain=domain), task, domain=domain, context=context)
+    if method in ("maskdp-mixed", "gpt-mixed"):
+        source = MIXED_SOURCE if method == "maskdp-mixed" else GPT_MIXED_SOURCE
+        return OfflineTD3.from_source(source.format(domain=domain), task, domain=domain, context=context)
     if method == "maskdp-bidir":
         return OfflineTD3.from_source(
             f"maskdp-{domain}", task, domain=domain, context=context, attention="bidirectional"
@@ -294,7 +300,7 @@ def export_actor(result: dict, out_dir, command: str, episodes: int = 10) -> dic
     The card states which, with both returns."""
     import torch
 
-    from maskdp_envs import stack
+    from maskdp_envs import kernels, stack
     from maskdp_zoo.evaluation.returns import episode_returns
     from maskdp_zoo.policies.offline import OfflineTD3
 
@@ -350,7 +356,7 @@ Learning curve (fp32, same episodes):
 |---|---|
 {curve}
 
-Trained with `{command}`; software: {json.dumps(stack.current())}.
+Trained with `{command}`; software: {json.dumps(stack.current())}; CPU kernels: {kernels.describe()}.
 """
     policy.model_card = card
     policy.save_pretrained(out_dir)  # the same weights, now with the card (and its manifest entry)

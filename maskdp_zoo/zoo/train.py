@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from maskdp_envs import stack
+from maskdp_envs import kernels, stack
 from maskdp_envs.tasks import TASKS, task_spec
 from maskdp_zoo.data import TrajectoryDataset
 from maskdp_zoo.data.recipes import build_dataset, dataset_dir
@@ -227,7 +227,7 @@ def model_card(
             + ("" if data == "near-expert" else f" --data {data}")
             + ("" if scale == "zoo" else f" --scale {scale}")
             + "`",
-            f"- software stack: {stack.describe(stack.current())}",
+            f"- software stack: {stack.describe(stack.current())}; CPU kernels: {kernels.describe()}",
             "",
             NOT_MEASURED,
         ]
