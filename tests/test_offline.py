@@ -130,6 +130,21 @@ def test_gpt_mixed_starts_from_the_gpt_pretrained_on_the_same_mixed_data():
     assert_trunks_copy(p, src, src.model.transformer, near.model.transformer)
 
 
+def test_scratch_decoder_is_the_decoder_trunks_architecture_at_random():
+    from maskdp_zoo.zoo.finetune import make_policy
+
+    pretrained = make_policy("maskdp-decoder", "walker", "walk")
+    fresh = make_policy("scratch-decoder", "walker", "walk")
+    blocks = pretrained.config.decoder_blocks
+    assert (fresh.config.init, fresh.config.source, fresh.config.decoder_blocks) == ("scratch", "", blocks)
+    shapes = {k: v.shape for k, v in pretrained.state_dict().items()}
+    assert {k: v.shape for k, v in fresh.state_dict().items()} == shapes  # the same modules, the same sizes
+    decoder = pretrained.actor.trunk.decoder.state_dict()
+    fresh_decoder = fresh.actor.trunk.decoder.state_dict()
+    assert not any(torch.equal(v, decoder[k]) for k, v in fresh_decoder.items() if v.dim() == 2)
+    assert bool((fresh.state_std == 1).all())  # scaled by the data it trains on, as scratch is
+
+
 def test_the_trunk_learning_rate_scale_puts_the_trunks_in_their_own_optimiser_group():
     from maskdp_zoo.training.fit import TrainConfig, make_optimizer
     from maskdp_zoo.zoo.finetune import make_policy

@@ -7,7 +7,8 @@ Methods (every one trained by `fit` at the same batch and steps):
 - ``gpt``: the same from the bundled ``gpt-<domain>`` transformer; ``gpt-mixed`` from
   ``gpt-mixed-small-<domain>``, pretrained on the domain's ``mixed`` data like
   ``maskdp-mixed-small-<domain>``, the source of ``maskdp-mixed``/``maskdp-mixed-decoder``;
-- ``scratch``: MaskDP's encoder architecture at random initialisation;
+- ``scratch``: MaskDP's encoder architecture at random initialisation; ``scratch-decoder``:
+  its encoder and decoder (the ``maskdp-decoder`` trunks' architecture) at random;
 - ``mlp-td3``, ``mlp-td3+bc``, ``mlp-bc``: the 2x256 MLP agents a user would pick instead
   (offline TD3 is ExoRL's best on such data; TD3+BC; behaviour cloning).
 
@@ -45,6 +46,7 @@ METHODS = (
     "maskdp-mixed-decoder",
     "maskdp-decoder-history",
     "gpt-mixed",
+    "scratch-decoder",
 )
 # maskdp-bidir: the MaskDP trunks keep bidirectional attention (a variant of the paper's causal switch);
 # maskdp-actor: only the actor's trunk starts from MaskDP's encoder, the critic's at random;
@@ -55,7 +57,8 @@ METHODS = (
 # maskdp-decoder-trunk-lr<x>: the decoder trunks trained at x times the heads' learning rate;
 # maskdp-mixed(-decoder): as maskdp(-decoder), from the MaskDP pretrained on the domain's mixed data;
 # maskdp-decoder-history: the decoder trunk, its actor also reading the actions taken at the window's earlier steps;
-# gpt-mixed: as gpt, from the GPT pretrained on the domain's mixed data (the baseline for maskdp-mixed*)
+# gpt-mixed: as gpt, from the GPT pretrained on the domain's mixed data (the baseline for maskdp-mixed*);
+# scratch-decoder: the decoder trunks' architecture (encoder, decoder, mask-token action slot) at random
 TRUNK_LR_SCALES = {"maskdp-decoder-trunk-lr3": 3.0, "maskdp-decoder-trunk-lr0.3": 0.3}
 MIXED_SOURCE = "maskdp-mixed-small-{domain}"  # the MaskDP of docs/scaling.md, pretrained on `mixed` data
 GPT_MIXED_SOURCE = "gpt-mixed-small-{domain}"  # the GPT of the same size, data, steps, batch and seed
@@ -103,7 +106,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
         )
     if method == "maskdp-actor":
         return OfflineTD3.from_source(f"maskdp-{domain}", task, domain=domain, context=context, pretrained="actor")
-    if "decoder" in method:
+    if method.startswith("maskdp") and "decoder" in method:
         source = MIXED_SOURCE.format(domain=domain) if method == "maskdp-mixed-decoder" else f"maskdp-{domain}"
         src = json.loads(_bundled(source).read_text())
         window = src["context"] if method == "maskdp-decoder-window" else 0
@@ -118,7 +121,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
             trunk_lr_scale=TRUNK_LR_SCALES.get(method, 1.0),
             actor_reads="states+actions" if method == "maskdp-decoder-history" else "states",
         )
-    if method == "scratch":
+    if method in ("scratch", "scratch-decoder"):
         src = json.loads(_bundled(f"maskdp-{domain}").read_text())
         return OfflineTD3.from_source(
             None,
@@ -128,6 +131,7 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
             width=src["width"],
             heads=src["heads"],
             depth=src["encoder_depth"],
+            decoder_blocks=src["decoder_depth"] if method == "scratch-decoder" else 0,
         )
     from maskdp_envs.tasks import task_spec
 
