@@ -95,7 +95,7 @@ def report(args, tasks) -> dict:
     return summary
 
 
-def aggregate(summary: dict, methods, against=("scratch", "gpt", "gpt-mixed")) -> str:
+def aggregate(summary: dict, methods, against=("scratch", "scratch-decoder", "gpt", "gpt-mixed")) -> str:
     """Every task at once, as rliable scores agents: each finished run's final return over the
     expert's, pooled over tasks and seeds; the IQM and mean with 95% stratified-bootstrap
     intervals (strata: the tasks), and the probability that a run of the method beats a run of
