@@ -1,6 +1,6 @@
 """Does a training run's loss depend on the CPU's kernels? The first gradient steps of a
 recorded offline-RL run, redone in fresh processes under oneDNN's AVX2 path (the pinned one,
-`maskdp_zoo.kernels`) and under whatever oneDNN picks on this CPU, each set against the
+`maskdp_envs.kernels`) and under whatever oneDNN picks on this CPU, each set against the
 loss that run recorded in `results/offline/`.
 
     maskdp-zoo collect --task walker --dataset exploratory     # the data, once
@@ -20,6 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from maskdp_zoo.fileio import read_csv
+
 RUN = """
 import sys, torch
 torch.set_num_threads(1)
@@ -32,12 +34,15 @@ print(kernels.describe())
 """
 
 
-def logged(path: Path, step: int) -> dict:
-    for line in path.read_text().splitlines()[1:]:
-        row = line.split(",")
-        if int(row[0]) == step:
-            return {"loss": row[1], "critic_loss": row[3]}
-    raise SystemExit(f"{path} has no row for step {step}")
+def logged(path: Path, step: int, what: str) -> dict:
+    """The loss and critic loss `path` (a run's log.csv) logged at `step`."""
+    rows = read_csv(path)
+    if not rows:
+        raise SystemExit(f"{what}: no log at {path}")
+    for row in rows:
+        if int(row["step"]) == step:
+            return {"loss": row["loss"], "critic_loss": row["critic_loss"]}
+    raise SystemExit(f"{what}: {path} has no row for step {step} (fit logs every 100 steps)")
 
 
 def main() -> None:
@@ -48,7 +53,7 @@ def main() -> None:
     p.add_argument("--results-root", default="results/offline")
     args = p.parse_args()
     recorded_log = Path(args.results_root) / f"walker-{args.task}" / args.method / "seed-0" / "log.csv"
-    recorded = logged(recorded_log, args.steps)
+    recorded = logged(recorded_log, args.steps, "the recorded run (see --results-root)")
     print(f"walker-{args.task}, {args.method}, seed 0, loss at step {args.steps}")
     print()
     print("| oneDNN path | loss | critic loss | the recorded run's, bit for bit |")
@@ -62,10 +67,11 @@ def main() -> None:
                 env=env,
                 capture_output=True,
                 text=True,
-                check=True,
             )
+            if out.returncode:  # e.g. no exploratory data: say what the run said
+                raise SystemExit(f"the {isa} run failed: {out.stderr.strip().splitlines()[-1]}")
             log = Path(root) / "results" / f"walker-{args.task}" / args.method / "seed-0" / "log.csv"
-            got = logged(log, args.steps)
+            got = logged(log, args.steps, f"the {isa} run")
         same = "yes" if got == recorded else "no"
         print(f"| {out.stdout.strip().splitlines()[-1]} | {got['loss']} | {got['critic_loss']} | {same} |")
 

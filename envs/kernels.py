@@ -12,9 +12,10 @@ libraries under numpy and torch pick their kernels from the CPU:
 `pin()` asks both for their AVX2 paths (OpenBLAS only on a CPU that would otherwise leave
 them, since forcing a kernel a CPU lacks would crash it). Importing `maskdp_envs` calls it,
 before it imports numpy, so the command line, the tests and the benchmarks run the paths the
-recorded numbers were made on (docs/reproducibility.md); in a process that imported numpy
-first, OpenBLAS has already chosen, and oneDNN is still capped at its first kernel. A value
-already in the environment wins (`ONEDNN_MAX_CPU_ISA=ALL` lets oneDNN pick).
+recorded numbers were made on (docs/reproducibility.md). In a process that imported numpy
+first, OpenBLAS has already chosen; oneDNN, which reads its variable at its first kernel, is
+still capped. A value already in the environment wins (`ONEDNN_MAX_CPU_ISA=ALL` lets oneDNN
+pick).
 """
 
 from __future__ import annotations
