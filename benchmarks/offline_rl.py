@@ -30,9 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from maskdp_zoo.data import read_metadata
+from maskdp_zoo.data.exploratory import expert_returns
 from maskdp_zoo.data.recipes import dataset_dir
 from maskdp_zoo.evaluation.stats import improvement_ci, interval_summary, probability_of_improvement
 from maskdp_zoo.fileio import read_csv
+from maskdp_zoo.zoo.data_record import read_data_record
 from maskdp_zoo.zoo.finetune import METHODS, FinetuneRecipe, check_recipe, finetune, load_data, run_dir_of
 
 
@@ -56,7 +58,10 @@ def report(args, tasks) -> dict:
     recipe = FinetuneRecipe(args.steps, args.batch_size, args.eval_every, args.episodes, args.context)
     summary = {}
     for domain, task in tasks:
-        meta = read_metadata(dataset_dir(domain, task, "exploratory", args.data_root))  # {} before it is built
+        # the data the results were measured on, as recorded beside them; else the local dataset's
+        meta = read_data_record(args.results_root, domain, task) or read_metadata(
+            dataset_dir(domain, task, "exploratory", args.data_root)
+        )
         rows = {}
         for method in args.methods:
             c = curves(args.results_root, domain, task, method, args.seeds, recipe)
@@ -75,7 +80,7 @@ def report(args, tasks) -> dict:
             }
         summary[f"{domain}-{task}"] = {
             "methods": rows,
-            "expert_return": meta.get("expert_return", {}).get(task),
+            "expert_return": meta.get("expert_return", {}).get(task) or expert_returns(domain, [task])[task],
             "data_mean_return": meta.get("mean_return", {}).get(task, {}).get("all"),
         }
     print("| task | method | gradient steps | return | ± std over | seeds |")

@@ -454,3 +454,32 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     (csv.parent / "recipe.json").write_text('{"batch_size": 16, "epis')  # truncated
     with pytest.raises(ValueError, match="recipe.json is not valid JSON"):
         finetune("scratch", "walker", "walk", 0, recipe, **kw)
+
+
+def test_results_record_their_data_and_refuse_other_data(exploratory_root, tmp_path):
+    import json
+
+    from maskdp_zoo.data import read_metadata
+    from maskdp_zoo.data.recipes import dataset_dir
+    from maskdp_zoo.zoo.data_record import read_data_record, record_data
+    from maskdp_zoo.zoo.finetune import FinetuneRecipe, finetune
+
+    recipe = FinetuneRecipe(steps=10, batch_size=8, eval_every=10, episodes=1, context=1)
+    kw = dict(run_root=tmp_path / "runs", results_root=tmp_path / "results", data_root=exploratory_root, progress=False)
+    finetune("scratch", "walker", "walk", 0, recipe, **kw)
+    meta = read_metadata(dataset_dir("walker", "walk", "exploratory", exploratory_root))
+    record = read_data_record(tmp_path / "results", "walker", "walk")
+    assert record["expert_return"] == meta["expert_return"] and record["mean_return"] == meta["mean_return"]
+    assert record["seed"] == meta["seed"] and record["stack"] == meta["stack"]  # which data, built on what
+    path = tmp_path / "results" / "walker-walk" / "data.json"
+    other = dict(record, seed=record["seed"] + 1)  # results of another build of the data
+    path.write_text(json.dumps(other))
+    with pytest.raises(ValueError, match=r"measured on other data \(seed differ"):
+        finetune("mlp-bc", "walker", "walk", 0, recipe, **kw)
+    assert json.loads(path.read_text()) == other  # the record is not overwritten
+    assert not (tmp_path / "results" / "walker-walk" / "mlp-bc").exists()  # and nothing was trained
+    path.write_text('{"seed": 3')  # truncated
+    with pytest.raises(ValueError, match="data.json is not valid JSON"):
+        record_data(tmp_path / "results", "walker", "walk", meta)
+    with pytest.raises(ValueError, match="has no metadata"):
+        record_data(tmp_path / "results", "walker", "walk", {})

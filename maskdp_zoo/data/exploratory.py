@@ -190,14 +190,14 @@ def build_exploratory(
                 "explorer": sources["explorer"],
                 "sources": [{"policy": s, **c, "share": round(c["transitions"] / total, 4)} for s, c in counts.items()],
                 "mean_return": mean_return,
-                "expert_return": _expert_returns(domain, tasks),
+                "expert_return": expert_returns(domain, tasks),
                 "deterministic": not sources["explorer"]["resumed"],
             },
         )
     return [outs[t] for t in tasks]
 
 
-def _expert_returns(domain: str, tasks: list[str]) -> dict[str, float | None]:
+def expert_returns(domain: str, tasks: list[str]) -> dict[str, float | None]:
     """The committed experts' measured returns, the yardstick for "low-return"."""
     from maskdp_zoo.hub import bundled_dir
 

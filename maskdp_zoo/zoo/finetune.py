@@ -16,8 +16,9 @@ A run trains in ``<run_root>/<domain>-<task>/<method>/seed-<seed>/`` (`fit`'s lo
 snapshots: training state, removable once the run is finished). Its results go to the same
 path under ``results_root``: ``returns.csv``, the return of each snapshot over `episodes`
 episodes (seeds `EVAL_SEED` + j), and a copy of `fit`'s ``log.csv`` once every snapshot is
-evaluated. Rerunning resumes training exactly and evaluates what is missing; a run whose
-results are complete is not touched.
+evaluated. ``<results_root>/<domain>-<task>/data.json`` records the data they were measured
+on (`maskdp_zoo.zoo.data_record`). Rerunning resumes training exactly and evaluates what is
+missing; a run whose results are complete is not touched.
 """
 
 from __future__ import annotations
@@ -228,6 +229,7 @@ def finetune(
     from maskdp_zoo.evaluation.returns import episode_returns
     from maskdp_zoo.fileio import append_csv, atomic_write_text, read_csv
     from maskdp_zoo.policies.offline import OfflineTD3
+    from maskdp_zoo.zoo.data_record import record_data
 
     recipe = (recipe or FinetuneRecipe()).check()
     check_method(method)  # before any data is read
@@ -245,6 +247,8 @@ def finetune(
         dataset, meta = load_data(domain, task, data_root)
     else:
         meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
+    if meta:  # the data these results are measured on, kept beside them (and never mixed)
+        record_data(results_root, domain, task, meta)
     csv.parent.mkdir(parents=True, exist_ok=True)  # the data is there: this root now holds this recipe
     atomic_write_text(csv.parent / RECIPE_FILE, json.dumps(defining(method, recipe), indent=1) + "\n")
     policy = make_policy(method, domain, task, recipe.context, seed)
