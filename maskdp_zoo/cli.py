@@ -112,6 +112,9 @@ def _set_threads(threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
+    from maskdp_zoo.threads import set_default_threads
+
+    set_default_threads(threads)  # what fit, evaluate and episode_returns run on
 
 
 def _error(command: str, message: str) -> int:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import warnings
 
 import pytest
-import torch
 
 import maskdp_zoo  # noqa: F401  (registers the envs)
 from maskdp_envs.suite import GENERATORS
@@ -65,10 +64,10 @@ def dataset(data_dir):
 @pytest.fixture
 def one_thread():
     """Torch on one thread for the test, so float results do not depend on the core count."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+    from maskdp_zoo.threads import torch_threads
+
+    with torch_threads(1):
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -35,3 +35,19 @@ def test_a_bundled_offline_actor_loads_acts_and_states_its_return(name):
         action, _ = policy.predict(obs, None, episode_start=np.array([t == 0]))
         assert action.shape == (6,) and np.all(np.abs(action) <= 1)
         obs, *_ = env.step(action)
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_a_bundled_offline_actor_returns_what_its_card_states(name):
+    """The card's return, re-measured on the card's own episodes: the same to the last digit."""
+    import re
+
+    from maskdp_zoo.evaluation.returns import episode_returns
+
+    card = (bundled_dir() / name / "README.md").read_text()
+    found = re.search(r"over (\d+) episodes \(reset seeds (\d+)\+j\):\s*\*\*([\d.]+) ± ([\d.]+)\*\*", card)
+    assert found, f"{name}'s card states no measured return"
+    episodes, seed = int(found.group(1)), int(found.group(2))
+    policy = maskdp_zoo.from_pretrained(name)
+    returns = episode_returns(policy, "walker", policy.config.task, episodes, seed)
+    assert f"{returns.mean():.1f} ± {returns.std():.1f}" == f"{found.group(3)} ± {found.group(4)}"

@@ -11,9 +11,10 @@ import pytest
 
 from maskdp_envs.suite import BUNDLED_DIR, bundled_suites, load_suite
 from maskdp_zoo.data import collect, read_episode
-from maskdp_zoo.data.recipes import ACTION_NOISE, SEEDS, _single_thread, expert_dir
+from maskdp_zoo.data.recipes import ACTION_NOISE, SEEDS, expert_dir
 from maskdp_zoo.data.reference import expert_reference_returns
 from maskdp_zoo.experts.actor import ExpertActor
+from maskdp_zoo.threads import torch_threads
 
 BUNDLED = bundled_suites()
 TASKS = sorted({n.rsplit("-", 2)[0] for n in BUNDLED})
@@ -37,7 +38,7 @@ def test_envs_load_bundled_suites_by_default_and_goals_come_from_the_experts_epi
     assert suite.meta["seed"] == 0
     i = 7
     e, start, off = int(suite.arrays["episode"][i]), int(suite.arrays["start_index"][i]), int(suite.arrays["offset"][i])
-    with _single_thread():
+    with torch_threads(1):
         (path,) = collect(
             gym.make(f"maskdp/{task}-v0"),
             ExpertActor.from_dir(expert_dir(domain, name)),

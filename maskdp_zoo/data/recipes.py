@@ -20,11 +20,9 @@ from __future__ import annotations
 
 import os
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 import gymnasium as gym
-import torch
 
 from maskdp_envs import stack
 from maskdp_envs.tasks import check_task, task_spec
@@ -33,6 +31,7 @@ from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
 from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
+from maskdp_zoo.threads import torch_threads
 
 RECIPES = ("near-expert", "heldout", "mixed", "mixed-v2", "exploratory")
 SEEDS = {"near-expert": 0, "heldout": 1_000_000, "mixed": 2_000_000, "mixed-v2": 2_500_000}
@@ -70,18 +69,6 @@ def expert_dir(domain: str, task: str) -> Path:
             f"no committed expert at {path}; train one with `maskdp-zoo train-expert --task {domain}-{task}`"
         )
     return path
-
-
-@contextmanager
-def _single_thread():
-    """Expert inference on one thread, so the float results (and the episodes) never depend
-    on how many cores the machine has."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def build_dataset(
@@ -123,7 +110,7 @@ def build_dataset(
         "seeding": "episode e: env reset seed = seed + e; noise generator = default_rng([seed, e])",
         "expert": {"name": src.name, **status},
     }
-    with _single_thread():
+    with torch_threads(1):
         if recipe in ("near-expert", "heldout"):
             weights = src / "model.safetensors"
             collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)

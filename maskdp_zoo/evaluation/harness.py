@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 
 from maskdp_envs.suite import resolve_suite, suite_name
 from maskdp_zoo.evaluation.stats import interval_summary
+from maskdp_zoo.threads import runs_on_threads
 
 
 class RandomPolicy:
@@ -189,6 +190,7 @@ def entry_scores(kind: str, entries: list[dict]) -> np.ndarray | None:
     return scores if scores.size else None
 
 
+@runs_on_threads
 def evaluate(
     policy,
     task: str,
@@ -202,7 +204,9 @@ def evaluate(
 ) -> dict:
     """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
     for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
-    `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1."""
+    `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1.
+    `threads`: torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`), so the
+    scores do not depend on the machine's core count."""
     domain, _, task_name = task.partition("-")
     per_seed, strata, by_seed = {}, [], {}
     for s in seeds:

@@ -5,11 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from maskdp_zoo.threads import runs_on_threads
 
+
+@runs_on_threads
 def episode_returns(policy, domain: str, task: str, episodes: int, seed: int, max_steps: int = 1000) -> np.ndarray:
     """Undiscounted returns [episodes]: episode j starts from ``reset(seed=seed + j)`` of the
     task env and runs to truncation (or `max_steps`). `policy.act` takes a batch [N, D]; its
-    `reset()` is called first, so windowed policies start every episode afresh."""
+    `reset()` is called first, so windowed policies start every episode afresh. `threads`:
+    torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`)."""
     from maskdp_envs.base import DMControlEnv
 
     if episodes < 1:

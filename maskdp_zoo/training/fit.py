@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 
 from maskdp_zoo.fileio import append_csv
 from maskdp_zoo.models.configs import ACTING_FIELDS, REMOVED_FIELDS, TrainConfig
+from maskdp_zoo.threads import runs_on_threads
 from maskdp_zoo.training.checkpoint import (
     STATE_NAME,
     checkpoint_steps,
@@ -28,6 +29,7 @@ _ARGS = ("batch_size", "lr", "betas", "weight_decay", "seed")  # must match for 
 FUSED_DEVICES = ("cpu", "cuda")  # where fit uses torch's fused Adam kernel
 
 
+@runs_on_threads
 def fit(
     policy,
     dataset,
@@ -71,7 +73,9 @@ def fit(
     cuda:LOCAL_RANK under torchrun with CUDA). snapshot_at: steps at which the policy is also
     saved, loadable, to ``snapshots/step-<step>/``, and then at the last step too (a learning
     curve can then be evaluated). allow_data_change: resume even though `dataset` is not the
-    data the run was trained on (its fingerprint differs); refused by default.
+    data the run was trained on (its fingerprint differs); refused by default. threads: torch
+    CPU threads for the run (default `maskdp_zoo.threads.default_threads()`, 1 unless the
+    command line's --threads changed it); the caller's count is restored afterwards.
 
     Safety: before the first step the data is checked against the policy (dimensions, finite
     values, actions inside [-1, 1]); a non-finite loss or gradient stops training with a
