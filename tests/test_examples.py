@@ -1,0 +1,36 @@
+"""The examples run as a user runs them, and print what the README says they print."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_example(*args: str) -> str:
+    out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def test_quickstart_prints_the_readmes_numbers():
+    printed = run_example("examples/quickstart.py")
+    readme = (ROOT / "README.md").read_text()
+    stated = re.search(r"min distance\s+([\d.]+) for the single episode, (\[[^\]]+\]) for the vector envs", readme)
+    assert stated, "the README no longer states the quickstart's numbers"
+    assert f"min distance to the goal {stated.group(1)} " in printed
+    assert f"min distances {stated.group(2)}" in printed
+    compared = re.search(r"and ([\d.]+)\s+for MaskDP against ([\d.]+) for Goal-MLP", readme)
+    assert compared, "the README no longer states the quickstart's comparison"
+    assert f"maskdp-walker: mean min distance {compared.group(1)} " in printed
+    assert f"goal-mlp-walker: mean min distance {compared.group(2)} " in printed
+
+
+def test_the_offline_rl_example_evaluates_the_bundled_actors_in_sb3():
+    printed = run_example("examples/offline_rl.py", "--task", "stand", "--episodes", "1", "--sb3-episodes", "1")
+    for method in ("maskdp", "gpt", "scratch"):
+        assert re.search(rf"1\. {method}-td3-walker-stand: [\d.]+ ± 0\.0 over 1 episodes", printed), printed
+        assert f"2. {method}-td3-walker-stand in SB3's evaluate_policy" in printed
