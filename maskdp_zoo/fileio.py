@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import json
 import os
 from pathlib import Path
 
 from maskdp_envs.npz import atomic_write
 
-__all__ = ["append_csv", "atomic_write", "atomic_write_text", "read_csv", "sha256"]
+__all__ = ["append_csv", "atomic_write", "atomic_write_text", "read_csv", "read_json_record", "sha256"]
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -47,3 +48,18 @@ def read_csv(path: str | os.PathLike) -> list[dict]:
         return []
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
+
+
+def read_json_record(path: str | os.PathLike, what: str) -> dict:
+    """A small JSON object kept beside results ({} when there is no file); `what` says what it
+    records, for the error a corrupt or foreign file gets."""
+    path = Path(path)
+    if not path.exists():
+        return {}
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{path} is not valid JSON ({e}); it records {what}") from e
+    if not isinstance(record, dict):
+        raise ValueError(f"{path} holds a JSON {type(record).__name__}; expected an object that records {what}")
+    return record

@@ -25,16 +25,9 @@ def data_record_path(results_root, domain: str, task: str) -> Path:
 
 def read_data_record(results_root, domain: str, task: str) -> dict:
     """The recorded data summary ({} if there is none)."""
-    path = data_record_path(results_root, domain, task)
-    if not path.exists():
-        return {}
-    try:
-        record = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path} is not valid JSON ({e}); it records the data these results were measured on") from e
-    if not isinstance(record, dict):
-        raise ValueError(f"{path} holds a {type(record).__name__}; expected a JSON object summarising the data")
-    return record
+    from maskdp_zoo.fileio import read_json_record
+
+    return read_json_record(data_record_path(results_root, domain, task), "the data these results were measured on")
 
 
 def record_data(results_root, domain: str, task: str, meta: dict) -> Path:

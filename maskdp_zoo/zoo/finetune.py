@@ -174,13 +174,11 @@ def defining(method: str, recipe: FinetuneRecipe) -> dict:
 def check_recipe(results_dir: Path, method: str, recipe: FinetuneRecipe) -> None:
     """Refuse to extend or reuse results measured with another recipe (the results directory
     records its recipe in recipe.json), so that one results root never mixes, say, windows."""
-    path = Path(results_dir) / RECIPE_FILE
-    if not path.exists():
+    from maskdp_zoo.fileio import read_json_record
+
+    stored = read_json_record(Path(results_dir) / RECIPE_FILE, "the recipe its results were measured with")
+    if not stored:
         return
-    try:
-        stored = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path} is not valid JSON ({e}); it records the recipe its results were measured with") from e
     wanted = defining(method, recipe)
     differ = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
     if differ:
