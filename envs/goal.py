@@ -99,6 +99,7 @@ class GoalReachingEnv(SuiteEnv):
         return self._obs(obs), self._info(l2(obs, self._goal), obs)
 
     def step(self, action):
+        self._check_started()
         if self._t >= self._budget:
             raise RuntimeError("step() called after the budget ran out; call reset()")
         obs, _ = self.task_env.advance(action)  # the task's reward is not this env's

@@ -113,6 +113,7 @@ class MultiGoalEnv(SuiteEnv):
         return self._obs(obs), self._info(l2(obs, self._goals[0]), 0, obs)
 
     def step(self, action):
+        self._check_started()
         if self._t >= self._deadlines[-1]:
             raise RuntimeError("step() called after the last deadline; call reset()")
         k = self._current()

@@ -112,6 +112,7 @@ class PromptEnv(SuiteEnv):
         return self._obs(obs), self._info()
 
     def step(self, action):
+        self._check_started()
         if self._t >= self.horizon:
             raise RuntimeError("step() called after the horizon; call reset()")
         obs, reward, _, _, _ = self.task_env.step(action)

@@ -22,6 +22,7 @@ class SuiteEnv(gym.Env):
 
     kind = ""
     explicit_keys: tuple[str, ...] = ()
+    _t: int | None = None  # steps into the episode; None before the first reset
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}  # fps set per task in __init__
 
     def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
@@ -44,6 +45,13 @@ class SuiteEnv(gym.Env):
             bad = [i for i in self._order if not 0 <= i < len(self.suite)]
             if not self._order or bad:
                 raise ValueError(f"order must be a non-empty list of entries in [0, {len(self.suite)}); bad: {bad}")
+
+    def _check_started(self) -> None:
+        if self._t is None:
+            raise RuntimeError(
+                f"step() called before reset() on {self.spec.id if self.spec else type(self).__name__}; "
+                "call reset() first"
+            )
 
     # -- entry choice
     def _choose(self, options: dict | None) -> tuple[dict, int | None]:

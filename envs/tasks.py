@@ -10,6 +10,8 @@ dynamics are the stock ones. `jaco reach` is dm-control's composer task
 
 from __future__ import annotations
 
+import logging
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,10 +108,27 @@ def _cheetah_env(task: str, random, environment_kwargs):
 EPISODE_STEPS = 1000  # dm-control's time limit of the suite tasks, in env steps (action repeat 1); Jaco: 250
 
 
+class _DropSetTotalMass(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "settotalmass" not in record.getMessage()
+
+
+def quiet_settotalmass() -> None:
+    """Drop the one third-party warning this package cannot fix: dm-control's cheetah and
+    quadruped models use MuJoCo's deprecated `settotalmass`, which absl logs once per model
+    compiled. Only that message is dropped (idempotent)."""
+    absl = logging.getLogger("absl")
+    if not any(isinstance(f, _DropSetTotalMass) for f in absl.filters):
+        absl.addFilter(_DropSetTotalMass())
+    warnings.filterwarnings("ignore", message=".*settotalmass.*")
+
+
 def load_dm_env(domain: str, task: str, seed: int | None = None, environment_kwargs: dict | None = None):
     """Build the dm-control environment for one of our tasks (action repeat 1, its own step
     limit). Jaco's is a composer environment and takes no `environment_kwargs`."""
     check_task(domain, task)
+    if domain in ("cheetah", "quadruped"):
+        quiet_settotalmass()
     if domain == "jaco":
         from maskdp_envs.jaco import load_jaco
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -32,6 +34,24 @@ def test_task_env_passes_check_env(env_id):
 def test_suite_env_passes_check_env(domain, task, kind, suite_paths):
     env = gym.make(f"maskdp/{domain}-{task}-{kind}-v0", suite=suite_paths[(domain, task, kind)])
     check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_making_a_cheetah_env_logs_no_settotalmass_warning(caplog):
+    """dm-control's cheetah model uses MuJoCo's deprecated settotalmass; absl would log it
+    on every env made."""
+    with caplog.at_level(logging.WARNING):
+        gym.make("maskdp/cheetah-run-v0").reset(seed=0)
+    assert not [r for r in caplog.records if "settotalmass" in r.getMessage()]
+
+
+@pytest.mark.parametrize("kind", ["", "goal", "multigoal", "prompt"])
+def test_stepping_before_the_first_reset_says_to_reset(kind, suite_paths):
+    name = f"maskdp/walker-walk-{kind}-v0" if kind else "maskdp/walker-walk-v0"
+    env = gym.make(name, **({"suite": suite_paths[("walker", "walk", kind)]} if kind else {})).unwrapped
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros(6, np.float32))
+    env.reset(seed=0)
+    env.step(np.zeros(6, np.float32))
 
 
 @pytest.mark.parametrize("domain,task", [t for t in all_tasks() if t[0] != "jaco"])  # jaco: tests/test_jaco.py
