@@ -71,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # name the subcommand, as its own errors do
         parser.commands[args._name].error(f"unrecognized arguments: {' '.join(unknown)}")
     args._argv = [a for a in argv if a != "--debug"]  # the command line as given, for records such as model cards
-    _quiet_known_warnings()
+    from maskdp_envs.tasks import quiet_settotalmass
+
+    quiet_settotalmass()
     try:
         _set_threads(args.threads)
         return int(args._run(args) or 0)
@@ -90,20 +92,6 @@ def main(argv: list[str] | None = None) -> int:
         return _error(args._name, text)
 
 
-def _quiet_known_warnings() -> None:
-    """Drop third-party warnings the library cannot fix: dm-control's cheetah and quadruped
-    models use MuJoCo's deprecated `settotalmass`, and absl logs that once per env made."""
-    import logging
-    import warnings
-
-    class _DropSetTotalMass(logging.Filter):
-        def filter(self, record: logging.LogRecord) -> bool:
-            return "settotalmass" not in record.getMessage()
-
-    logging.getLogger("absl").addFilter(_DropSetTotalMass())
-    warnings.filterwarnings("ignore", message=".*settotalmass.*")
-
-
 def _set_threads(threads: int) -> None:
     """One torch thread per process unless asked (set before any work, and for OpenMP children)."""
     import os
@@ -118,9 +106,18 @@ def _set_threads(threads: int) -> None:
 
 
 def _error(command: str, message: str) -> int:
+    _close_progress_bars()
     first = " ".join(message.strip().split("\n")[0].split()) or "failed"
     print(f"maskdp-zoo {command}: error: {first} (--debug shows the traceback)", file=sys.stderr)
     return 2
+
+
+def _close_progress_bars() -> None:
+    """Close the tqdm bars a failure left open (each ends or clears its line), so the error
+    that follows starts on a line of its own instead of after a bar."""
+    tqdm = sys.modules.get("tqdm")
+    for bar in list(getattr(getattr(tqdm, "tqdm", None), "_instances", ())):
+        bar.close()
 
 
 if __name__ == "__main__":

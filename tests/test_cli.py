@@ -192,3 +192,100 @@ def test_eval_writes_a_bundled_models_card_and_refuses_what_it_cannot(tmp_path, 
     assert "no --set" in capsys.readouterr().err
     assert main(["eval", "--model", "random", "--task", "walker-stand", "--update-cards"]) == 2
     assert "give a bundled --model" in capsys.readouterr().err
+
+
+def _files(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_suites_never_replace_the_bundled_ones_unless_asked(tmp_path, monkeypatch, capsys):
+    import maskdp_envs.suite as suite_mod
+
+    bundled = tmp_path / "bundled"  # a stand-in for envs/suites, holding a copy of a real suite
+    bundled.mkdir()
+    (bundled / "walker-walk-goal-s0.npz").write_bytes((suite_mod.BUNDLED_DIR / "walker-walk-goal-s0.npz").read_bytes())
+    monkeypatch.setattr(suite_mod, "BUNDLED_DIR", bundled)
+    monkeypatch.chdir(tmp_path)
+    eps = tmp_path / "eps"
+    assert main(["collect", "--task", "walker-walk", "--episodes", "1", "--out", str(eps)]) == 0
+    before = _files(bundled)
+    suites = ["suites", "--task", "walker-walk", "--episodes", str(eps), "--seeds", "0", "--kinds", "goal"]
+    assert main(suites) == 0  # by default into results/suites, not the bundle
+    assert _files(bundled) == before and (tmp_path / "results/suites/walker-walk-goal-s0.npz").is_file()
+    capsys.readouterr()
+    assert main([*suites, "--out", str(bundled)]) == 2  # over a bundled suite: only when asked
+    assert "--overwrite-bundled" in capsys.readouterr().err and _files(bundled) == before
+    assert main([*suites, "--overwrite-bundled", "--out", str(tmp_path / "elsewhere")]) == 2
+    assert main([*suites, "--overwrite-bundled"]) == 0
+    assert _files(bundled) != before
+    # and a user evaluates on the suites they built
+    capsys.readouterr()
+    argv = ["eval", "--model", "random", "--task", "walker-walk", "--seeds", "0", "--limit", "2"]
+    assert main([*argv, "--suite-dir", "results/suites", "--out", str(tmp_path / "ev")]) == 0
+    assert "; suites from results/suites" in capsys.readouterr().out
+
+
+def test_evaluate_only_measures_and_compares_and_writes_only_with_update_card(tmp_path, capsys):
+    import shutil
+
+    from maskdp_zoo.hub import bundled_dir
+
+    expert = tmp_path / "td3-walker-walk"
+    shutil.copytree(bundled_dir() / "td3-walker-walk", expert)
+    before = _files(expert)
+    argv = ["train-expert", "--evaluate-only", "--export-dir", str(expert), "--episodes", "1", "--seed", "0"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "mean return 984.1 ± 0.0 over 1 deterministic" in out
+    assert "the card states 932.3 ± 29.0 over 10 episodes (seeds 0..9); pass --episodes 10 --seed 0" in out
+    assert _files(expert) == before  # a check changes nothing
+    assert main([*argv, "--update-card"]) == 0
+    assert json.loads((expert / "config.json").read_text())["eval_episodes"] == 1
+    assert "**984.1 ± 0.0**" in (expert / "README.md").read_text()
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert "the card states 984.1 ± 0.0 over 1 episode (seeds 0..0): the same returns" in capsys.readouterr().out
+    assert main(["train-expert", "--task", "walker-walk", "--update-card"]) == 2
+    assert "add --evaluate-only" in capsys.readouterr().err
+
+
+def test_collect_takes_a_bundled_expert_by_name(tmp_path, capsys):
+    out = tmp_path / "ww"
+    argv = ["collect", "--task", "walker-walk", "--policy", "td3-walker-walk", "--episodes", "1", "--out", str(out)]
+    assert main(argv) == 0
+    assert json.loads((out / "metadata.json").read_text())["policy"] == "td3-walker-walk"
+    assert len(list(out.glob("episode_*.npz"))) == 1
+
+
+def test_eval_reports_the_entries_it_evaluated(tmp_path, capsys):
+    argv = ["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(tmp_path)]
+    assert main([*argv, "--start", "299", "--limit", "2"]) == 0  # the goal suite has 300 entries: 1 is left
+    out = capsys.readouterr().out
+    assert "; entries 299-299 (1 per suite)" in out and "first 2 entries" not in out
+    assert main([*argv, "--limit", "2"]) == 0
+    assert "; first 2 entries per suite" in capsys.readouterr().out
+
+
+def test_an_error_starts_on_its_own_line_after_a_progress_bar(tmp_path, capsys):
+    argv = ["eval", "--model", "goal-mlp-walker", "--task", "walker-walk", "--kind", "prompt", "--seeds", "0"]
+    assert main([*argv, "--limit", "2", "--out", str(tmp_path)]) == 2  # fails inside the first rollout
+    err = capsys.readouterr().err
+    at = err.index("maskdp-zoo eval: error: GoalMLP acts in")
+    assert "0/2" in err[:at] and err[at - 1] in "\r\n", repr(err)
+
+
+def test_benchmark_targets_count_the_tasks_benchmarked():
+    from maskdp_zoo.evaluation.report import targets
+
+    def rows(tasks, wins):
+        return [
+            {"kind": "goal", "task": t, "method": m, "summary": {"distance": {"mean": d, "std": 0.0}}}
+            for i, t in enumerate(tasks)
+            for m, d in (("MaskDP (closed)", 1.0 if i < wins else 3.0), ("Goal-MLP", 2.0), ("Goal-GPT", 2.0))
+        ]
+
+    eight = [f"walker-t{i}" for i in range(8)]
+    text = targets(rows(eight, 5))
+    assert "in 5 of 8 tasks: walker-t0, walker-t1" in text and "(target: at least 6 of 8 tasks, 5/7 of them)" in text
+    assert "(target: at least 5 of 7 tasks, 5/7 of them)" in targets(rows(eight[:7], 5))
+    assert "(target: at least 3 of 3 tasks, 5/7 of them)" in targets(rows(eight[:3], 3))

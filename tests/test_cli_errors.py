@@ -149,3 +149,42 @@ COMMAND_NAMES = set(COMMANDS)
 
 def test_every_subcommand_is_covered():
     assert {argv[0] for argv in CASES} >= COMMAND_NAMES
+
+
+NOWHERE = "/dev/null/out"  # under a file: no one can make this directory, root included
+FT = ["finetune", "--task", "walker-walk", "--method", "mlp-td3", "--steps", "10", "--eval-every", "10"]
+UNWRITABLE = [
+    ["eval", *M, "--seeds", "0", "--limit", "2", "--out", NOWHERE],
+    ["benchmark", "--domain", "walker", "--small", "--out", NOWHERE],
+    ["collect", "--task", "walker-walk", "--episodes", "1", "--out", NOWHERE],
+    ["collect", "--task", "walker-walk", "--dataset", "heldout", "--episodes", "1", "--root", NOWHERE],
+    ["suites", "--task", "walker-walk", "--seeds", "0", "--out", NOWHERE],
+    ["video", *M, "--out", NOWHERE + "/v.gif"],
+    [*FT, "--run-root", NOWHERE],
+    [*FT, "--results-root", NOWHERE],
+    [*FT, "--export", NOWHERE],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--steps", "1", "--run-root", NOWHERE],
+    ["train-zoo", "--domain", "walker", "--model", "maskdp", "--steps", "1", "--export-root", NOWHERE],
+    ["train-expert", "--task", "walker-walk", "--steps", "1", "--run-dir", NOWHERE],
+    ["train-expert", "--task", "walker-walk", "--steps", "1", "--export-dir", NOWHERE],
+    ["train-expert", "--task", "walker-walk", "--steps", "1", "--record-episodes", NOWHERE],
+    ["train-expert", "--compose-righting", "a", "--from", "b", "--export-dir", NOWHERE],
+    ["export", "--format", "minari", "--data", "data", "--id", "maskdp/x-v0", "--root", NOWHERE],
+]
+
+
+@pytest.mark.parametrize("argv", UNWRITABLE, ids=" ".join)
+def test_an_unwritable_output_is_refused_before_any_work(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MASKDP_ZOO_DATA", str(tmp_path / "datasets"))
+    (tmp_path / "data").mkdir()  # what export reads: only its metadata.json is looked at first
+    (tmp_path / "data" / "metadata.json").write_text("{}")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.strip().splitlines() if "warn" not in line.lower()]
+    assert len(lines) == 1 and NOWHERE in lines[0] and ": cannot write there (Not a directory)" in lines[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data"]  # nothing made, nothing run
+
+
+def test_every_output_option_is_checked():
+    assert {argv[0] for argv in UNWRITABLE} == COMMAND_NAMES - {"demo", "list"}  # demo writes to a temporary dir

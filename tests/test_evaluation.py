@@ -73,6 +73,43 @@ def test_start_and_limit_pick_a_slice_of_the_suite(suite_paths):
         run_suite(zero, "walker", "walk", "goal", suite=path, progress=False, start=8)
 
 
+def test_evaluate_reads_the_suites_of_a_suite_dir(suite_paths, tmp_path):
+    import shutil
+
+    from maskdp_zoo.evaluation import evaluate
+
+    zero = lambda obs: np.zeros((len(obs["observation"]), 6), np.float32)  # noqa: E731
+    shutil.copy(suite_paths[("walker", "walk", "goal")], tmp_path / "walker-walk-goal-s3.npz")
+    out = evaluate(zero, "walker-walk", "goal", seeds=(3,), num_envs=4, progress=False, suite_dir=tmp_path)
+    direct = run_suite(zero, "walker", "walk", "goal", suite=suite_paths[("walker", "walk", "goal")], progress=False)
+    assert out["per_seed"][3]["episodes"] == 8
+    assert out["per_seed"][3]["distance"] == pytest.approx(score("goal", direct["entries"])["distance"])
+    with pytest.raises(ValueError, match=r"no suite walker-walk-goal-s0.npz in suite_dir .*walker-walk-goal-s3"):
+        evaluate(zero, "walker-walk", "goal", seeds=(0,), progress=False, suite_dir=tmp_path)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(task="walker"), "unknown task ''"),
+        (dict(task="walker-fly"), "unknown task 'fly'"),
+        (dict(kind="goals"), "unknown suite kind 'goals'"),
+        (dict(limit=0), "limit must be None"),
+        (dict(num_envs=0), "num_envs must be an integer >= 1"),
+        (dict(horizon=2.5), "horizon must be an integer"),
+        (dict(start=-1), "start must be an integer >= 0"),
+        (dict(seeds=()), "seeds must be one or more integers"),
+        (dict(seeds=(0, -1)), "seeds must be one or more integers"),
+    ],
+)
+def test_evaluate_names_a_bad_argument_before_running(kwargs, message):
+    from maskdp_zoo.evaluation import evaluate
+
+    args = {"task": "walker-walk", "kind": "goal", **kwargs}
+    with pytest.raises(ValueError, match=message):
+        evaluate(RandomPolicy(6), args.pop("task"), args.pop("kind"), progress=False, **args)
+
+
 def test_harness_refuses_a_checkpoint_from_another_domain(suite_paths):
     policy = MaskDP(preset("maskdp", "tiny", **WALKER))
     with pytest.raises(ValueError, match="trained on walker"):

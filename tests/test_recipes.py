@@ -97,7 +97,12 @@ def test_mixed_v2_leaves_out_expert_level_snapshots(expert_env):
 
 def test_suites_from_heldout_load_by_name_and_goals_are_reachable(expert_env):
     assert cli(["collect", "--task", "walker-walk", "--dataset", "heldout", "--episodes", "2"]) == 0
-    assert cli(["suites", "--task", "walker-walk", "--seeds", "0", "1", "--kinds", "goal", "prompt"]) == 0
+    assert (
+        cli(
+            ["suites", "--task", "walker-walk", "--seeds", "0", "1", "--kinds", "goal", "prompt", "--overwrite-bundled"]
+        )
+        == 0
+    )
     names = suite_mod.bundled_suites()
     assert "walker-walk-goal-s1" in names and "walker-walk-prompt-s0" in names
     env = gym.make("maskdp/walker-walk-goal-v0")  # the bundled seed-0 suite, by default

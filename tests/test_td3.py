@@ -258,23 +258,13 @@ def test_cli_evaluate_only_and_help(tiny_run, tmp_path, capsys):
 
     d, _ = tiny_run
     shutil.copytree(d / "export", tmp_path / "export")
-    assert (
-        main(
-            [
-                "train-expert",
-                "--evaluate-only",
-                "--export-dir",
-                str(tmp_path / "export"),
-                "--episodes",
-                "1",
-                "--seed",
-                "0",
-            ]
-        )
-        == 0
-    )
+    config = (tmp_path / "export" / "config.json").read_bytes()
+    check = ["train-expert", "--evaluate-only", "--export-dir", str(tmp_path / "export"), "--episodes", "2"]
+    assert main([*check, "--seed", "0"]) == 0
     assert "mean return" in capsys.readouterr().out
-    assert json.loads((tmp_path / "export" / "config.json").read_text())["eval_episodes"] == 1
+    assert (tmp_path / "export" / "config.json").read_bytes() == config  # a check writes nothing
+    assert main([*check, "--seed", "0", "--update-card"]) == 0
+    assert json.loads((tmp_path / "export" / "config.json").read_text())["eval_episodes"] == 2
     assert (
         main(["train-expert", "--evaluate-only", "--export-dir", str(tmp_path / "export"), "--task", "cheetah-run"])
         == 2

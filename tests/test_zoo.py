@@ -46,7 +46,7 @@ def zoo(tmp_path_factory):
             progress=False,
         )
     assert cli(["collect", "--task", "cheetah", "--dataset", "heldout", "--episodes", "1"]) == 0
-    assert cli(["suites", "--task", "cheetah", "--seeds", "0"]) == 0
+    assert cli(["suites", "--task", "cheetah", "--seeds", "0", "--overwrite-bundled"]) == 0
     yield root
     mp.undo()
 

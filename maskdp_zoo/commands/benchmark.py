@@ -12,7 +12,7 @@ expert's return. Every method gets the same budget. Examples:
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import nonnegative_int, positive_int
+from maskdp_zoo.commands.common import check_writable_dir, nonnegative_int, positive_int
 
 
 def add_arguments(p):
@@ -39,7 +39,7 @@ def add_arguments(p):
         help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)",
     )
     p.add_argument("--num-envs", type=positive_int, default=16)
-    p.add_argument("--out", default="results")
+    p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument(
         "--update-cards",
@@ -56,6 +56,7 @@ def run(args) -> int:
     from maskdp_zoo.fileio import atomic_write_text
     from maskdp_zoo.zoo.benchmark import run_benchmark
 
+    check_writable_dir(args.out, "--out")
     seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)
     bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs, horizons=horizons)
     if not bench["results"]:

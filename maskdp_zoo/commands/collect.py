@@ -9,7 +9,7 @@ Two uses:
 
   # any policy, anywhere
   maskdp-zoo collect --task walker-walk --policy random --episodes 10 --out data/walker-walk-random
-  maskdp-zoo collect --task walker-walk --policy checkpoints/td3-walker-walk --noise 0.2 --out data/ww
+  maskdp-zoo collect --task walker-walk --policy td3-walker-walk --noise 0.2 --out data/ww
 
 Datasets land in $MASKDP_ZOO_DATA (default ~/.cache/maskdp-zoo/datasets)/<domain>-<task>/<kind>.
 """
@@ -19,7 +19,14 @@ from __future__ import annotations
 import json
 import time
 
-from maskdp_zoo.commands.common import TASKS_HELP, nonnegative_float, nonnegative_int, parse_tasks, positive_int
+from maskdp_zoo.commands.common import (
+    TASKS_HELP,
+    check_writable_dir,
+    nonnegative_float,
+    nonnegative_int,
+    parse_tasks,
+    positive_int,
+)
 
 
 def add_arguments(p):
@@ -32,7 +39,12 @@ def add_arguments(p):
     p.add_argument(
         "--root", default=None, help="dataset root (default: $MASKDP_ZOO_DATA or ~/.cache/maskdp-zoo/datasets)"
     )
-    p.add_argument("--policy", default="random", help="without --dataset: 'random' or an exported expert directory")
+    p.add_argument(
+        "--policy",
+        default="random",
+        help="without --dataset: 'random', a bundled expert (td3-walker-walk; maskdp-zoo list) or an exported "
+        "expert directory (default: random)",
+    )
     p.add_argument(
         "--episodes",
         type=positive_int,
@@ -60,10 +72,13 @@ def run(args) -> int:
 
     import maskdp_zoo  # noqa: F401  (registers envs)
     from maskdp_zoo.data import collect, write_metadata
-    from maskdp_zoo.data.recipes import build_dataset
+    from maskdp_zoo.data.recipes import build_dataset, data_root
 
     t0 = time.time()
     if args.dataset:
+        check_writable_dir(
+            data_root(args.root), "--root" if args.root else "the dataset root (--root, $MASKDP_ZOO_DATA)"
+        )
         built = set()
         for domain, task in args.task:
             if args.dataset == "exploratory" and domain in built:
@@ -84,11 +99,13 @@ def run(args) -> int:
     if len(args.task) != 1 or not args.out:
         raise SystemExit("without --dataset, give one <domain>-<task> and --out")
     ((domain, task),) = args.task
+    check_writable_dir(args.out, "--out")
     policy = args.policy
     if policy != "random":
         from maskdp_zoo.experts.actor import ExpertActor
+        from maskdp_zoo.hub import resolve
 
-        policy = ExpertActor.from_dir(policy)
+        policy = ExpertActor.from_dir(resolve(policy))  # a bundled name or a directory, as every command takes
     episodes = 10 if args.episodes is None else args.episodes
     paths = collect(
         gym.make(f"maskdp/{domain}-{task}-v0"),

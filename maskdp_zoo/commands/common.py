@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
+from pathlib import Path
 
 from maskdp_envs.tasks import TASKS, check_task
 
@@ -82,3 +84,50 @@ def parse_device(value: str) -> str:
     if not available.get(device.type, False):
         raise argparse.ArgumentTypeError(f"device {value!r} is not available on this machine")
     return value
+
+
+def _unwritable(folder: Path) -> str | None:
+    """Why `folder` cannot be made and written into, or None. It tries (the folder with its
+    missing parents, a temporary file in it), then removes what it made."""
+    if folder.exists() and not folder.is_dir():
+        return f"{folder} is a file"
+    made = [p for p in (folder, *folder.parents) if not p.exists()]  # deepest first
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check-").close()
+    except OSError as err:
+        return err.strerror or str(err)
+    finally:
+        for p in made:
+            try:
+                p.rmdir()
+            except OSError:
+                pass
+    return None
+
+
+def check_writable_dir(path, option: str) -> Path:
+    """Refuse, before any work, an output directory that cannot be made or written into."""
+    path = Path(path)
+    why = _unwritable(path)
+    if why:
+        raise ValueError(
+            f"{option} {path}: cannot write there ({why}); expected a directory you can create and write to"
+        )
+    return path
+
+
+def check_writable_dirs(*pairs: tuple[str, object]) -> None:
+    """`check_writable_dir` on each (option, directory) pair; a None directory was not asked for."""
+    for option, folder in pairs:
+        if folder is not None:
+            check_writable_dir(folder, option)
+
+
+def check_writable_file(path, option: str) -> Path:
+    """Refuse, before any work, an output file that cannot be written."""
+    path = Path(path)
+    why = f"{path} is a directory" if path.is_dir() else _unwritable(path.parent)
+    if why:
+        raise ValueError(f"{option} {path}: cannot write there ({why}); expected a file in a folder you can write to")
+    return path

@@ -1,4 +1,4 @@
-"""Evaluate a model on a task's bundled suites by the paper's protocol; writes JSON + markdown.
+"""Evaluate a model on a task's bundled suites (or your own) by the paper's protocol; writes JSON + markdown.
 
 Examples:
   maskdp-zoo eval --model maskdp-walker --task walker-walk --kind goal multigoal
@@ -6,13 +6,21 @@ Examples:
   maskdp-zoo eval --model random --task cheetah-run --kind goal --seeds 0 --limit 50
   maskdp-zoo eval --model maskdp-walker --task walker-run --set '{"goal_slack": 0}'   # acting fields
   maskdp-zoo eval --model maskdp-mixed-small-walker --task walker-walk --kind goal --update-cards
+  maskdp-zoo eval --model maskdp-walker --task walker-walk --suite-dir results/suites   # `maskdp-zoo suites`' own
 """
 
 from __future__ import annotations
 
 import json
 
-from maskdp_zoo.commands.common import TASK_HELP, nonnegative_int, parse_overrides, parse_task, positive_int
+from maskdp_zoo.commands.common import (
+    TASK_HELP,
+    check_writable_dir,
+    nonnegative_int,
+    parse_overrides,
+    parse_task,
+    positive_int,
+)
 
 
 def add_arguments(p):
@@ -35,6 +43,12 @@ def add_arguments(p):
         help="skip the suite's first entries: evaluate entries START .. START + LIMIT - 1 (default: 0)",
     )
     p.add_argument("--horizon", type=positive_int, nargs="+", default=[60], help="prompt horizons (default: 60)")
+    p.add_argument(
+        "--suite-dir",
+        default=None,
+        help="read the suites <domain>-<task>-<kind>-s<seed>.npz from this directory, as `maskdp-zoo suites` "
+        "writes them (default: the bundled suites)",
+    )
     p.add_argument("--num-envs", type=positive_int, default=16, help="sub-envs of the vector env (default: 16)")
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
     p.add_argument(
@@ -73,11 +87,14 @@ def run(args) -> int:
     if args.update_cards:
         from maskdp_zoo.hub import bundled_names
 
-        if args.model not in bundled_names() or overrides:
+        if args.model not in bundled_names() or overrides or args.suite_dir:
             raise ValueError(
                 "--update-cards writes into a bundled model's card: give a bundled --model "
-                f"(maskdp-zoo list) and no --set; got {args.model!r}" + (f" with --set {args.set}" if overrides else "")
+                f"(maskdp-zoo list), no --set and no --suite-dir; got {args.model!r}"
+                + (f" with --set {args.set}" if overrides else "")
+                + (f" with --suite-dir {args.suite_dir}" if args.suite_dir else "")
             )
+    check_writable_dir(args.out, "--out")
     policy = load_policy(args.model, domain, args.mode, overrides=overrides)
     method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
     results = []
@@ -92,8 +109,16 @@ def run(args) -> int:
                 limit=args.limit,
                 horizon=h or 60,
                 start=args.start,
+                suite_dir=args.suite_dir,
             )
-            results.append({**r, "method": method, "model": args.model})
+            results.append(
+                {
+                    **r,
+                    "method": method,
+                    "model": args.model,
+                    **({"suite_dir": args.suite_dir} if args.suite_dir else {}),
+                }
+            )
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
     if args.json:
         print(js.read_text().strip())

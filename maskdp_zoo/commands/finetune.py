@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 
-from maskdp_zoo.commands.common import nonnegative_int, parse_tasks, positive_int
+from maskdp_zoo.commands.common import check_writable_dirs, nonnegative_int, parse_tasks, positive_int
 
 
 def add_arguments(p):
@@ -47,6 +47,7 @@ def run(args) -> int:
     recipe = FinetuneRecipe(args.steps, args.batch_size, args.eval_every, args.episodes, args.context)
     if args.eval_every > args.steps:
         raise SystemExit(f"--eval-every {args.eval_every} exceeds --steps {args.steps}")
+    check_writable_dirs(("--run-root", args.run_root), ("--results-root", args.results_root), ("--export", args.export))
     out = finetune(
         args.method,
         domain,

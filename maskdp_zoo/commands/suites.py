@@ -2,16 +2,24 @@
 
 Writes <out>/<domain>-<task>-<kind>-s<seed>.npz for each kind and seed, following the
 paper's protocol (see envs/suite.py). By default it reads the task's `heldout` dataset
-(build it with `maskdp-zoo collect --task <t> --dataset heldout`) and writes the bundled
-suites that the goal, multigoal and prompt envs load by name:
+(build it with `maskdp-zoo collect --task <t> --dataset heldout`) and writes to
+results/suites; evaluate on them with `maskdp-zoo eval --suite-dir results/suites`, or
+pass one file as a goal, multigoal or prompt env's `suite=`:
 
   maskdp-zoo suites --task walker                      # all walker tasks, seeds 0 1 2
   maskdp-zoo suites --task walker-walk --episodes my/heldout --out my-suites
+
+The bundled suites (envs/suites, which the envs, eval and benchmark load by name) are only
+replaced when asked, for a maintainer's rebuild:
+
+  maskdp-zoo suites --task walker --overwrite-bundled
 """
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import TASKS_HELP, nonnegative_int, parse_tasks
+from pathlib import Path
+
+from maskdp_zoo.commands.common import TASKS_HELP, check_writable_dir, nonnegative_int, parse_tasks
 
 
 def add_arguments(p):
@@ -26,7 +34,12 @@ def add_arguments(p):
         choices=["goal", "multigoal", "prompt"],
         help="which suites (default: all three)",
     )
-    p.add_argument("--out", default=None, help="output directory (default: the bundled envs/suites)")
+    p.add_argument("--out", default=None, help="output directory (default: results/suites)")
+    p.add_argument(
+        "--overwrite-bundled",
+        action="store_true",
+        help="write into the bundled suites (envs/suites), replacing the ones every eval and benchmark uses",
+    )
     p.add_argument(
         "--reference",
         choices=["expert", "data"],
@@ -44,12 +57,14 @@ def run(args) -> int:
 
     if args.episodes and len(args.task) > 1:
         raise SystemExit("--episodes names one task's episodes; give one <domain>-<task>")
+    out = _out_dir(
+        args, BUNDLED_DIR, [suite_name(*t, kind, seed) for t in args.task for kind in args.kinds for seed in args.seeds]
+    )
     for domain, task in args.task:
         spec = task_spec(domain, task)
         src = args.episodes or dataset_dir(domain, task, "heldout", args.root)
         episodes = read_episodes(src, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim))
         meta = read_metadata(src)
-        out = args.out or BUNDLED_DIR
         for kind in args.kinds:
             for seed in args.seeds:
                 suite = GENERATORS[kind](episodes, domain, task, seed=seed)
@@ -64,6 +79,23 @@ def run(args) -> int:
                 path = suite.save(f"{out}/{suite_name(domain, task, kind, seed)}.npz")
                 print(f"{path}: {len(suite)} {kind} entries from {len(episodes)} episodes")
     return 0
+
+
+def _out_dir(args, bundled: Path, names: list[str]) -> Path:
+    """Where the suites go; refuses, before any work, to replace a bundled suite unless
+    --overwrite-bundled says so, and an output directory that cannot be written."""
+    out = Path(args.out or (bundled if args.overwrite_bundled else "results/suites"))
+    into_bundled = out.resolve() == bundled.resolve()
+    if args.overwrite_bundled and not into_bundled:
+        raise SystemExit(f"--overwrite-bundled writes into the bundled suites {bundled}; --out {args.out} is elsewhere")
+    existing = [n for n in names if (out / f"{n}.npz").exists()]
+    if into_bundled and existing and not args.overwrite_bundled:
+        raise SystemExit(
+            f"{out} holds the bundled suites that eval and benchmark use, and this would replace "
+            f"{len(existing)} of them ({existing[0]}.npz ...); write elsewhere with --out DIR, or pass "
+            "--overwrite-bundled to rebuild them"
+        )
+    return check_writable_dir(out, "--out")
 
 
 def _use_expert_reference(suite, domain, task) -> None:

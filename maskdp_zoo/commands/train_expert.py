@@ -5,12 +5,15 @@ periodic evaluation, the latest actor, fp16 snapshots and a model card) to --exp
 Rerunning the same command resumes from the run's checkpoint and continues to --steps;
 the replay buffer is not checkpointed, so a resumed run first refills it with
 --refill-steps steps of the checkpointed policy plus exploration noise (not counted as
-training steps). SIGTERM / Ctrl-C write a checkpoint before exiting.
+training steps). SIGTERM / Ctrl-C write a checkpoint before exiting. --evaluate-only
+measures an exported expert and compares it with its card, changing nothing; add
+--update-card to record the measurement in its config.json and model card.
 
 Examples:
   maskdp-zoo train-expert --task walker-stand --steps 250000 --stop-at-return 930
   maskdp-zoo train-expert --task walker-stand --steps 400000     # resume, continue to 400k
   maskdp-zoo train-expert --evaluate-only --export-dir checkpoints/td3-walker-stand --episodes 10 --seed 0
+  maskdp-zoo train-expert --evaluate-only --export-dir runs/my-expert --update-card   # rewrite its card
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ import json
 import shlex
 import sys
 
-from maskdp_zoo.commands.common import TASK_HELP, parse_task, positive_int
+from maskdp_zoo.commands.common import TASK_HELP, check_writable_dir, check_writable_dirs, parse_task, positive_int
 
 
 def _int_list(value: str) -> list[int]:
@@ -123,7 +126,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--evaluate-only",
         action="store_true",
-        help="no training: evaluate --export-dir, print mean ± std, update its config.json and README.md",
+        help="no training: evaluate --export-dir, print mean ± std and compare it with its card; writes nothing",
+    )
+    g.add_argument(
+        "--update-card",
+        action="store_true",
+        help="with --evaluate-only: record the measurement in --export-dir's config.json, README.md and sha256.json",
     )
     g.add_argument("--episodes", type=positive_int, default=10, help="episodes to measure (default: 10)")
     g = p.add_argument_group("compose a quadruped expert with a righting actor")
@@ -151,6 +159,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args) -> int:
+    if args.update_card and not args.evaluate_only:
+        raise ValueError("--update-card records an --evaluate-only measurement; add --evaluate-only")
     if args.evaluate_only:
         return _evaluate_only(args)
     if args.compose_righting:
@@ -185,6 +195,11 @@ def run(args) -> int:
     # Refuse bad values before any directory is made (a resume merges them with its checkpoint's).
     TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
     run_cfg.check()
+    check_writable_dirs(
+        ("--run-dir", run_cfg.run_dir),
+        ("--export-dir", run_cfg.export_dir),
+        ("--record-episodes", args.record_episodes),
+    )
     recorder = None
     if args.record_episodes:
         from maskdp_zoo.data.record import EpisodeRecorder
@@ -206,15 +221,38 @@ def _evaluate_only(args) -> int:
     export_dir = args.export_dir or (default_export_dir(*args.task) if args.task else None)
     if export_dir is None:
         raise ValueError("--evaluate-only needs --export-dir (or --task for the default one)")
-    returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task)
-    c = read_config(export_dir)
+    if args.update_card:
+        check_writable_dir(export_dir, "--export-dir")
+    c = read_config(export_dir)  # what the card states, before any update
+    returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task, record=args.update_card)
     print(
         f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
         f"{task_spec(c['domain'], c['task']).episode_steps}-step episodes "
         f"(seeds {args.seed}..{args.seed + args.episodes - 1}); "
         f"returns {[round(float(r), 1) for r in returns]}"
     )
+    print(_against_card(c, returns, args.episodes, args.seed))
+    if args.update_card:
+        print(f"recorded in {export_dir}: config.json, README.md, sha256.json")
     return 0
+
+
+def _against_card(c: dict, returns, episodes: int, seed: int) -> str:
+    """The measurement set against the final one the card states (config.json's eval_*)."""
+    if c.get("eval_kind") != "final":
+        return "its card states no final measurement to compare with (--update-card records this one)"
+    stated = (
+        f"the card states {c['eval_mean_return']:.1f} ± {c['eval_std_return']:.1f} over {c['eval_episodes']} "
+        f"episode{'s' * (c['eval_episodes'] != 1)} (seeds {c['eval_seed']}..{c['eval_seed'] + c['eval_episodes'] - 1})"
+    )
+    if (c["eval_episodes"], c["eval_seed"]) != (episodes, seed):
+        return f"{stated}; pass --episodes {c['eval_episodes']} --seed {c['eval_seed']} to measure the same episodes"
+    if [round(float(r), 3) for r in returns] == c.get("eval_returns"):
+        return f"{stated}: the same returns, episode by episode"
+    return (
+        f"{stated}: this measurement differs by {returns.mean() - c['eval_mean_return']:+.1f} "
+        "(its config.json's eval_stack says what the card was measured on)"
+    )
 
 
 def _compose(args) -> int:
@@ -225,6 +263,7 @@ def _compose(args) -> int:
     torch.set_num_threads(args.threads)
     if not args.compose_from or not args.export_dir:
         raise ValueError("--compose-righting needs --from (the expert for upright states) and --export-dir")
+    check_writable_dir(args.export_dir, "--export-dir")
     returns = compose_righting(
         args.compose_from, args.compose_righting, args.export_dir, args.switch_at, args.episodes, args.seed
     )

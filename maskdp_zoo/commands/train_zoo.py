@@ -16,7 +16,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from maskdp_zoo.commands.common import nonnegative_int, parse_device, positive_float, positive_int
+from maskdp_zoo.commands.common import (
+    check_writable_dirs,
+    nonnegative_int,
+    parse_device,
+    positive_float,
+    positive_int,
+)
 from maskdp_zoo.models.configs import CONFIG_CLASSES, ZOO_STEPS, TrainConfig
 
 
@@ -112,6 +118,15 @@ def run(args) -> int:
             "resume) and an --export-root (not checkpoints/, whose models it would replace)"
         )
 
+    from maskdp_zoo.hub import bundled_dir
+
+    check_writable_dirs(
+        ("--run-root", args.run_root),
+        (
+            "--export-root" if args.export_root else "the bundled checkpoints (--export-root)",
+            args.export_root or bundled_dir(),
+        ),
+    )
     if args.threads:
         torch.set_num_threads(args.threads)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")

@@ -7,7 +7,7 @@ beside the scene, or prompting. Examples:
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import TASK_HELP, nonnegative_int, parse_task, positive_int
+from maskdp_zoo.commands.common import TASK_HELP, check_writable_file, nonnegative_int, parse_task, positive_int
 
 
 def add_arguments(p):
@@ -30,6 +30,7 @@ def run(args) -> int:
     from maskdp_zoo.evaluation.video import record
 
     domain, task = args.task
+    check_writable_file(args.out, "--out")
     policy = load_policy(args.model, domain, args.mode)
     info = record(
         policy,

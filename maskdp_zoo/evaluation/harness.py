@@ -16,13 +16,15 @@ from __future__ import annotations
 
 import inspect
 import time
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from tqdm.auto import tqdm
 
-from maskdp_envs.suite import resolve_suite, suite_name
+from maskdp_envs.suite import KINDS, resolve_suite, suite_name
+from maskdp_envs.tasks import check_task
 from maskdp_zoo.evaluation.stats import interval_summary
 from maskdp_zoo.threads import runs_on_threads
 
@@ -63,10 +65,18 @@ def run_suite(
     suite=None,
     progress: bool = True,
     start: int = 0,
+    suite_dir=None,
 ) -> dict:
     """Roll `policy` out on every entry of one suite from entry `start` on (at most `limit` of
-    them); returns raw per-entry results."""
-    suite = resolve_suite(suite if suite is not None else suite_name(domain, task, kind, seed), domain, task, kind)
+    them); returns raw per-entry results. The suite: `suite` (an object or a path), else the
+    seed's suite by name, from `suite_dir` if given (as `maskdp-zoo suites --out` writes
+    them), else bundled."""
+    check_task(domain, task)
+    check_run_arguments(kind, num_envs, limit, horizon, start)
+    if suite is None:
+        name = suite_name(domain, task, kind, seed)
+        suite = name if suite_dir is None else _suite_file(suite_dir, name)
+    suite = resolve_suite(suite, domain, task, kind)
     if not 0 <= int(start) < len(suite):
         raise ValueError(f"start must index an entry of the suite (0 to {len(suite) - 1}); got {start}")
     stop = len(suite) if limit is None else min(int(start) + limit, len(suite))
@@ -107,6 +117,30 @@ def run_suite(
     for env in envs:
         env.close()
     return {"entries": [results[i] for i in entries], "seconds": time.time() - t0, "num_envs": num_envs}
+
+
+def check_run_arguments(kind, num_envs, limit, horizon, start) -> None:
+    """Raise a ValueError naming the first argument of a suite run that is out of range."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown suite kind {kind!r}: expected one of {list(KINDS)}")
+    for name, value, low in (("num_envs", num_envs, 1), ("horizon", horizon, 1), ("start", start, 0)):
+        if not _is_int(value) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}; got {value!r}")
+    if limit is not None and (not _is_int(limit) or limit < 1):
+        raise ValueError(f"limit must be None (every entry) or an integer >= 1; got {limit!r}")
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _suite_file(suite_dir, name: str) -> Path:
+    path = Path(suite_dir) / f"{name}.npz"
+    if not path.is_file():
+        have = sorted(p.stem for p in Path(suite_dir).glob("*.npz")) if Path(suite_dir).is_dir() else None
+        where = f"it holds {have or 'no suites'}" if have is not None else "it is not a directory"
+        raise ValueError(f"no suite {name}.npz in suite_dir {str(suite_dir)!r}: {where}")
+    return path
 
 
 def run_sequential(policy, env: gym.Env, entries) -> list[dict]:
@@ -201,13 +235,20 @@ def evaluate(
     horizon: int = 60,
     progress: bool = True,
     start: int = 0,
+    suite_dir=None,
 ) -> dict:
     """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
     for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1.
+    `suite_dir`: read the seeds' suites from there (`maskdp-zoo suites --out`), not the bundle.
     `threads`: torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`), so the
     scores do not depend on the machine's core count."""
-    domain, _, task_name = task.partition("-")
+    domain, _, task_name = str(task).partition("-")
+    check_task(domain, task_name)
+    check_run_arguments(kind, num_envs, limit, horizon, start)
+    seeds = list(seeds) if not isinstance(seeds, (int, np.integer)) else [seeds]
+    if not seeds or not all(_is_int(s) and s >= 0 for s in seeds):
+        raise ValueError(f"seeds must be one or more integers >= 0 (suite seeds); got {seeds!r}")
     per_seed, strata, by_seed = {}, [], {}
     for s in seeds:
         run = run_suite(
@@ -221,6 +262,7 @@ def evaluate(
             horizon=horizon,
             progress=progress,
             start=start,
+            suite_dir=suite_dir,
         )
         scores = entry_scores(kind, run["entries"])
         if scores is not None:

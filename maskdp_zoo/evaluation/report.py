@@ -194,7 +194,6 @@ def comparison(results: list[dict]) -> str:
         lines += _wide(rows, key, lower, group) + [""]
     if lines:
         seeds = sorted({tuple(r["seeds"]) for r in results})[0]
-        limit = results[0].get("limit")
         what = (
             "IQM [95% stratified-bootstrap interval] over every (suite seed, entry) score"
             if all(r.get("intervals") for r in results)
@@ -202,11 +201,35 @@ def comparison(results: list[dict]) -> str:
         )
         lines += [
             f"{what}; suite seeds {', '.join(map(str, seeds))}"
-            + (f"; first {limit} entries per suite" if limit else "")
+            + entries_evaluated(results)
             + "; the best learned method of each row is in bold.",
             "",
         ]
     return "\n".join(lines)
+
+
+def _span(row: dict) -> str:
+    """The entries of each suite `row` evaluated: 'first 10 entries per suite', 'entries
+    299-299 (1 per suite)' (a slice cut at the suite's end), or '' for whole suites."""
+    start = int(row.get("start") or 0)
+    counts = [s["episodes"] for s in row.get("per_seed", {}).values() if "episodes" in s]
+    n = min(counts) if counts else row.get("limit")
+    if not (start or row.get("limit")) or not n:
+        return ""
+    return f"entries {start}-{start + n - 1} ({n} per suite)" if start else f"first {n} entries per suite"
+
+
+def entries_evaluated(rows: list[dict]) -> str:
+    """The tables' footnote on what `rows` evaluated ('; first 10 entries per suite'; per kind
+    where kinds differ), and '; suites from DIR' for suites that are not the bundled ones."""
+    said = list(dict.fromkeys((r["kind"], span) for r in rows if (span := _span(r))))
+    one = len({span for _, span in said}) == 1
+    parts = dict.fromkeys(span if one else f"{kind}: {span}" for kind, span in said)
+    dirs = dict.fromkeys(str(r["suite_dir"]) for r in rows if r.get("suite_dir"))
+    return "".join(f"; {p}" for p in parts) + (f"; suites from {', '.join(dirs)}" if dirs else "")
+
+
+SINGLE_GOAL_SHARE = (5, 7)  # the zoo's single-goal target, set on its 7 DMC tasks: ahead on at least 5 of them
 
 
 def targets(results: list[dict]) -> str:
@@ -215,7 +238,7 @@ def targets(results: list[dict]) -> str:
     lines = []
     by = {(r["kind"], r["task"], r["method"], r.get("horizon")): r["summary"] for r in results}
     tasks = lambda kind: list(dict.fromkeys(r["task"] for r in results if r["kind"] == kind))  # noqa: E731
-    for kind, need, unit in (("multigoal", "every domain", "domains"), ("goal", "at least 5 of 7 tasks", "tasks")):
+    for kind, unit in (("multigoal", "domains"), ("goal", "tasks")):
         groups: dict[str, list] = {}  # task (single goal) or domain (multi goal: mean over its tasks)
         for t in tasks(kind):
             m = by.get((kind, t, "MaskDP (closed)", None))
@@ -227,6 +250,12 @@ def targets(results: list[dict]) -> str:
         means = {g: [float(np.mean([v[i] for v in vals])) for i in range(3)] for g, vals in groups.items()}
         wins = [g for g, (m, mlp, gpt) in means.items() if m < min(mlp, gpt)]
         if means:
+            wanted, of = SINGLE_GOAL_SHARE
+            need = (
+                "every domain"
+                if kind == "multigoal"
+                else f"at least {-(-wanted * len(means) // of)} of {len(means)} tasks, {wanted}/{of} of them"
+            )
             lines.append(
                 f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
                 f"Goal-MLP and Goal-GPT in {len(wins)} of {len(means)} {unit}"
@@ -297,9 +326,7 @@ def markdown(results: list[dict]) -> str:
                 )
         lines += [
             "",
-            f"Mean ± std over suite seeds {', '.join(map(str, seeds[0]))}"
-            + (f"; first {rows[0]['limit']} entries per suite" if rows[0].get("limit") else "")
-            + ".",
+            f"Mean ± std over suite seeds {', '.join(map(str, seeds[0]))}" + entries_evaluated(rows) + ".",
             "",
         ]
     return "\n".join(lines)

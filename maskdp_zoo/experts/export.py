@@ -101,10 +101,14 @@ def save_snapshot(actor: Actor, export_dir: Path, step: int, eval_mean: float | 
 
 
 def measure_export(
-    export_dir: str | Path, episodes: int = 10, seed: int = FINAL_SEED, expect_task: tuple[str, str] | None = None
+    export_dir: str | Path,
+    episodes: int = 10,
+    seed: int = FINAL_SEED,
+    expect_task: tuple[str, str] | None = None,
+    record: bool = True,
 ) -> np.ndarray:
-    """Evaluate an exported expert for `episodes` deterministic full-length episodes, record
-    the result in its config.json (eval_*) and rewrite its model card."""
+    """Evaluate an exported expert for `episodes` deterministic full-length episodes and, if
+    `record`, record the result in its config.json (eval_*) and rewrite its model card."""
     export_dir = Path(export_dir)
     expert = ExpertActor.from_dir(export_dir)
     c = expert.config
@@ -120,6 +124,8 @@ def measure_export(
         )
     starts: list = []
     returns = task_returns(expert.act, c["domain"], c["task"], episodes, seed, starts=starts)
+    if not record:
+        return returns
     c.pop("eval_by_start", None)
     if c["domain"] == "quadruped":  # its random starts include upside-down ones: report both kinds
         c["eval_by_start"] = by_orientation(returns, starts)
