@@ -60,6 +60,10 @@ def _unknown(name: str, why: str) -> ValueError:
 
 def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revision: str | None = None) -> Path:
     """Return the local directory of a checkpoint, or raise a ValueError listing what is available."""
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise TypeError(f"a model is named by a str or a path; got {type(name_or_path).__name__}")
+    if isinstance(name_or_path, str) and not name_or_path.strip():
+        raise _unknown(name_or_path, "the name is empty")
     candidate = Path(name_or_path)
     if candidate.is_dir():
         if not (candidate / CONFIG_NAME).exists():

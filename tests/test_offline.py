@@ -456,6 +456,16 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
         finetune("scratch", "walker", "walk", 0, recipe, **kw)
 
 
+def test_finetune_data_is_labelled_with_its_task_so_another_tasks_policy_refuses_it(exploratory_root):
+    from maskdp_zoo.zoo.finetune import load_data
+
+    dataset, _ = load_data("walker", "walk", exploratory_root)
+    assert dataset.task_names == ["walker-walk"]
+    policy = OfflineTD3.from_source(None, "run", domain="walker", width=32, depth=1, heads=2, context=1)
+    with pytest.raises(ValueError, match=r"learns walker-run .* \['walker-walk'\]"):
+        policy.fit(dataset, steps=1, batch_size=2, progress=False)
+
+
 def test_results_record_their_data_and_refuse_other_data(exploratory_root, tmp_path):
     import json
 

@@ -5,6 +5,11 @@ expert = ExpertActor.from_dir("checkpoints/td3-walker-walk")
 action = expert.act(obs)                 # obs [obs_dim] -> [action_dim]; [N, obs_dim] -> [N, action_dim]
 action, _ = expert.predict(obs)          # SB3-style
 
+It acts in the plain task envs (`maskdp/<domain>-<task>-v0`, flat observations) and, as the
+task policy (the reference of prompt evaluation), in the goal, multigoal and prompt envs: on
+their Dict observations it reads the current state, the "observation" entry, and ignores the
+goals and prompts.
+
 An expert may carry a second actor for righting the body (config.json's "righting" block,
 weights in righting.safetensors; `maskdp_zoo.experts.righting` composes one): it acts wherever
 the observed orientation (`obs[obs_index]`, quadruped's torso_upright) is at or below
@@ -23,6 +28,7 @@ import torch
 
 from maskdp_zoo.experts.td3 import Actor
 from maskdp_zoo.hub import CONFIG_NAME, WEIGHTS_NAME
+from maskdp_zoo.task_observation import task_state
 from maskdp_zoo.weights import load_weights
 
 MODEL_TYPE = "td3-actor"
@@ -51,7 +57,9 @@ def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_s
 
 
 class ExpertActor:
-    """A deterministic TD3 actor as a policy over numpy observations (float32 actions in [-1, 1])."""
+    """A deterministic TD3 actor as a policy over numpy observations (float32 actions in [-1, 1]):
+    flat task observations, or the Dict observations of the maskdp goal, multigoal and prompt
+    envs, of which it reads the current state ("observation") and ignores goals and prompts."""
 
     def __init__(self, actor: Actor, config: dict | None = None, righting: Actor | None = None):
         self.actor = actor.eval().requires_grad_(False)
@@ -121,15 +129,13 @@ class ExpertActor:
     @torch.no_grad()
     def act(self, obs) -> np.ndarray:
         """obs [obs_dim] -> action [action_dim], or [N, obs_dim] -> [N, action_dim] (float32, on the
-        `ACTION_GRID`: the same bits on any CPU)."""
-        x = np.asarray(obs, dtype=np.float32)
+        `ACTION_GRID`: the same bits on any CPU). A Dict observation acts on its "observation"."""
+        x, name = task_state(obs, "a TD3 expert")
         if x.ndim not in (1, 2) or x.shape[-1] != self.obs_dim:
             raise ValueError(
-                f"observation has shape {x.shape}; expected ({self.obs_dim},) or (N, {self.obs_dim})"
+                f"{name} has shape {x.shape}; expected ({self.obs_dim},) or (N, {self.obs_dim})"
                 + (f" for {self.task[0]}-{self.task[1]}" if self.task else "")
             )
-        if not np.isfinite(x).all():
-            raise ValueError("observation contains NaN or inf")
         single = x.ndim == 1
         x64 = torch.from_numpy((x[None] if single else x).astype(np.float64))
         out = self._actor64(x64).numpy()

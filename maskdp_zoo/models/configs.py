@@ -26,16 +26,17 @@ LOSSES = ("total", "masked")
 @dataclass
 class ActingConfig:
     """How a trained model acts. Changing these needs no retraining, so they can be set at load:
-    `MaskDP.from_pretrained(name, mode="open-loop", goal_slack=0)`."""
+    `MaskDP.from_pretrained(name, mode="open-loop", goal_slack=0)`; a model takes the fields it
+    reads (`Policy.acting_fields`: MaskDP all, Goal-MLP and Goal-GPT `multigoal_slack`)."""
 
     mode: str = "closed-loop"
     """MaskDP: "closed-loop" re-plans every step; "open-loop" executes the plan and re-plans once
     it runs out."""
     goal_slack: int = 0
-    """Goal reaching: plan to reach the goal this many steps before its deadline."""
+    """MaskDP, goal reaching: plan to reach the goal this many steps before its deadline."""
     multigoal_slack: int = 0
-    """Multi-goal: each goal is due this many steps before its deadline; once that step has passed,
-    the policy moves on to the next goal."""
+    """MaskDP, Goal-MLP, Goal-GPT, multi-goal: each goal is due this many steps before its
+    deadline; once that step has passed, the policy moves on to the next goal."""
     long_queries: str = "interpolate"
     """MaskDP, multi-goal plans longer than the context: "interpolate" the position table (the
     paper), or "window": keep only the goals inside the context."""

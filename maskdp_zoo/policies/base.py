@@ -32,22 +32,37 @@ from maskdp_zoo.policies.memory import EnvMemory
 from maskdp_zoo.weights import load_state_strict, load_weights
 
 # The keys each env kind's observation must hold besides "observation", with their shapes per env:
-# D = obs dim, A = action dim, K = goals, C = prompt steps (free, but K must agree across keys).
+# D = obs dim, A = action dim, K = goals, C = prompt steps (any size, the same across keys).
 OBS_SCHEMA = {
     "task": {},
     "goal": {"desired_goal": ("D",), "time_left": (1,)},
     "multigoal": {"goals": ("K", "D"), "time_left": ("K",)},
     "prompt": {"prompt_observations": ("C", "D"), "prompt_actions": ("C", "A"), "time_left": (1,)},
 }
+OWN_KEYS = {"goal": "desired_goal", "multigoal": "goals", "prompt": "prompt_observations"}  # what marks each kind
+FREE_SIZES = {"K": "goals", "C": "prompt steps"}
 MAX_STD = 1e6  # states further than this many training standard deviations are refused
+
+
+def spoken(items, last: str = "and") -> str:
+    """("goal", "multigoal", "prompt") -> "goal, multigoal and prompt"."""
+    items = list(items)
+    return ", ".join(items[:-1]) + f" {last} " + items[-1] if len(items) > 1 else "".join(items)
+
+
+def shape_text(shape) -> str:
+    """A shape as Python writes a tuple, letters included: (24,), (K, 24)."""
+    return "(" + ", ".join(map(str, shape)) + ("," if len(shape) == 1 else "") + ")"
 
 
 class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["maskdp", "decision-making"]):
     """Base class of MaskDP, GoalMLP, GoalGPT and GPT."""
 
     config_class: ClassVar[type[ModelConfig]] = ModelConfig
-    #: observation keys this policy needs, per env kind it supports
+    #: the env kinds (keys of `OBS_SCHEMA`) this policy acts in
     supported_kinds: ClassVar[tuple[str, ...]] = ()
+    #: the acting fields (`ACTING_FIELDS`) this policy reads; only these can be set at load
+    acting_fields: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, config):
         super().__init__()
@@ -110,8 +125,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         data (beyond that the network's float32 arithmetic overflows)."""
         if not isinstance(observation, dict):
             raise ValueError(
-                f"{type(self).__name__} acts on the Dict observations of the maskdp goal, multigoal "
-                f"and prompt envs; got {type(observation).__name__}"
+                f"{type(self).__name__} acts on the Dict observations of the maskdp "
+                f"{spoken(self.supported_kinds)} envs; got {type(observation).__name__}"
             )
         if "observation" not in observation:
             raise ValueError(f"observation dict lacks 'observation'; keys: {sorted(observation)}")
@@ -133,27 +148,29 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         kind = self.kind_of(obs) if kind is None else self._check_kind(kind)
         n = len(obs["observation"])
         sizes = {"D": D, "A": self.config.action_dim}
+        fixed_by = {}  # K and C: any size, set by the first key that has them (named here)
         for key, trailing in OBS_SCHEMA[kind].items():
             if key not in obs:
                 raise ValueError(f"a {kind} observation needs {key!r}; got keys {sorted(obs)}")
             v = obs[key]
             want = tuple(sizes.get(t, t) for t in trailing)
-            free = {i for i, t in enumerate(trailing) if t in ("K", "C")}
-            ok = (
-                v.ndim == 1 + len(trailing)
+            if not (
+                v.ndim == 1 + len(want)
                 and v.shape[0] == n
-                and all(i in free or v.shape[1 + i] == w for i, w in enumerate(want))
-            )
-            if ok and kind == "multigoal" and key == "time_left":
-                ok = v.shape[1] == obs["goals"].shape[1]
-            if not ok:
-                shown = "(" + ", ".join(map(str, want)) + ")"
+                and all(w in FREE_SIZES or v.shape[1 + i] == w for i, w in enumerate(want))
+            ):
+                notes = [f"{w} {FREE_SIZES[w]}" for w in want if w in FREE_SIZES]
+                notes += [f"{FREE_SIZES[t]} as in {fixed_by[t]!r}" for t in trailing if t in fixed_by]
+                notes += [f"one row per env, the batch size {n} of 'observation'"] if batched else []
                 raise ValueError(
-                    f"observation[{key!r}] has shape {v.shape[1:] if batched else v.shape[1:]} "
-                    f"{'for a batch of ' + str(n) if batched else ''}; expected {shown} per env "
-                    f"(K goals, C prompt steps) for this {self.config.domain or ''} checkpoint"
-                    + (f", with the batch size {n} of 'observation'" if batched else "")
+                    f"observation[{key!r}] has shape {v.shape if batched else v.shape[1:]}; expected "
+                    f"{shape_text((n, *want) if batched else want)}"
+                    + (f" ({'; '.join(notes)})" if notes else "")
+                    + f" for this {self.config.domain or self.config.model_type} checkpoint"
                 )
+            for i, t in enumerate(trailing):
+                if t in FREE_SIZES and t not in fixed_by:
+                    sizes[t], fixed_by[t] = v.shape[1 + i], key
         for k, v in obs.items():
             if not np.isfinite(v).all():
                 raise ValueError(f"observation[{k!r}] contains NaN or inf")
@@ -182,6 +199,12 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         if len(found) > 1:
             raise ValueError(
                 f"this observation (keys {sorted(obs)}) holds the keys of {found} envs; pass kind= to say which"
+            )
+        if not found and "task" not in self.supported_kinds:
+            wanted = [f"{OWN_KEYS[k]!r} (a {k} env's)" for k in self.supported_kinds]
+            raise ValueError(
+                f"the observation lacks {spoken(wanted, 'or')}; got keys {sorted(obs)}. "
+                f"{type(self).__name__} acts in {spoken(self.supported_kinds)} envs"
             )
         return self._check_kind(found[0] if found else "task")
 
@@ -221,11 +244,24 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             mem.time_left = time_left
         return mem
 
+    def _check_float32_cpu(self) -> None:
+        """Acting runs on the CPU in float32 (its input checks and every measured result assume
+        it); refuse a policy moved to another dtype or device, saying how to move it back."""
+        p = next(self.parameters())
+        if p.dtype != torch.float32 or p.device.type != "cpu":
+            rounded = torch.finfo(p.dtype).bits < 32  # float16, bfloat16: the cast lost the weights' last bits
+            raise RuntimeError(
+                f"{type(self).__name__} acts on the CPU in float32; its parameters are {p.dtype} on {p.device}. "
+                "Call policy.float().cpu() before acting"
+                + (f", or reload it ({p.dtype} rounded the weights)" if rounded else "")
+            )
+
     @torch.no_grad()
     def act(self, observation, kind: str | None = None) -> np.ndarray:
         """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]. `kind`
         ("goal", "multigoal", "prompt") names the env the observation comes from; without it,
         the observation's keys tell (see `kind_of`)."""
+        self._check_float32_cpu()
         obs, batched, kind = self._check_obs(observation, kind)
         was_training = self.training
         if was_training:  # switching modes walks every submodule: only when needed
@@ -300,7 +336,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
     @classmethod
     def from_pretrained(cls, pretrained_model_name_or_path, **overrides):
         """Load a checkpoint by local path, bundled name or Hub repo id; `overrides` set acting
-        fields such as `mode="open-loop"` or `goal_slack=2` (architecture fields are refused).
+        fields such as `mode="open-loop"` or `goal_slack=2` (architecture fields are refused, and
+        so are acting fields the model does not read: see `acting_fields`).
 
         The files are checked against the checkpoint's sha256 manifest, and its config.json must
         hold every field of its config class with the right types (an older checkpoint is
@@ -354,6 +391,13 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             raise ValueError(
                 f"unknown override(s) {unknown} for {cls.__name__}; the fields that can be set at "
                 f"load are the acting fields {list(ACTING_FIELDS)}"
+            )
+        unused = sorted(set(overrides) - set(cls.acting_fields))
+        if unused:
+            raise ValueError(
+                f"{cls.__name__} does not use the acting field(s) {unused}, so setting them would change "
+                "nothing; "
+                + (f"the acting fields it takes: {list(cls.acting_fields)}" if cls.acting_fields else "it takes none")
             )
         policy = cls(config.replace_acting(**overrides))
         try:

@@ -29,6 +29,7 @@ class GoalMLP(Policy):
 
     config_class = GoalMLPConfig
     supported_kinds = ("goal", "multigoal")
+    acting_fields = ("multigoal_slack",)  # which goal it pursues (`pursued_goal`)
 
     def __init__(self, config: GoalMLPConfig):
         super().__init__(config)
@@ -61,6 +62,7 @@ class GoalGPT(Policy):
 
     config_class = GoalGPTConfig
     supported_kinds = ("goal", "multigoal")
+    acting_fields = ("multigoal_slack",)  # which goal it pursues (`pursued_goal`)
 
     def __init__(self, config: GoalGPTConfig):
         super().__init__(config)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from maskdp_zoo.models.configs import MaskDPConfig
+from maskdp_zoo.models.configs import ACTING_FIELDS, MaskDPConfig
 from maskdp_zoo.models.maskdp import MaskDPModel
 from maskdp_zoo.policies.base import Policy, to_tensor
 from maskdp_zoo.policies.memory import EnvMemory
@@ -32,6 +32,7 @@ class MaskDP(Policy):
 
     config_class = MaskDPConfig
     supported_kinds = ("goal", "multigoal", "prompt")
+    acting_fields = ACTING_FIELDS
 
     def __init__(self, config: MaskDPConfig):
         super().__init__(config)
@@ -67,6 +68,7 @@ class MaskDP(Policy):
         [.., T, A]; state_mask / action_mask [.., T] bool, True = known (unknown values are
         ignored). `length` [B] optionally marks how many steps of each row exist.
         Returns (states, actions) as numpy, known entries as given, the rest predicted."""
+        self._check_float32_cpu()
         states, actions = np.asarray(states, np.float32), np.asarray(actions, np.float32)
         state_mask, action_mask = np.asarray(state_mask, bool), np.asarray(action_mask, bool)
         single = states.ndim == 2

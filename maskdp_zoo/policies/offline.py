@@ -11,7 +11,9 @@ lambda = bc_alpha / mean|Q| on -Q plus the squared error to the data's action;
 
 Acting is in the plain task envs (`maskdp/<domain>-<task>-v0`): flat observations, one or a
 batch; the policy keeps each env's last `context` states, cleared by `reset()` or
-`predict(..., episode_start=...)`. Call `reset()` when an episode starts.
+`predict(..., episode_start=...)`. Call `reset()` when an episode starts. In the goal,
+multigoal and prompt envs it acts on their Dict observations' current state ("observation"),
+as the TD3 experts do: it pursues its task, and reads no goal or prompt.
 """
 
 from __future__ import annotations
@@ -26,12 +28,13 @@ from torch.func import functional_call
 
 from maskdp_zoo.models import actor_critic
 from maskdp_zoo.models.configs import OfflineTD3Config
-from maskdp_zoo.policies.base import MAX_STD, Policy
+from maskdp_zoo.policies.base import MAX_STD, OBS_SCHEMA, Policy
+from maskdp_zoo.task_observation import task_state
 
 
 class OfflineTD3(Policy):
     config_class = OfflineTD3Config
-    supported_kinds = ("task",)
+    supported_kinds = tuple(OBS_SCHEMA)  # every kind: it acts on the current state alone
 
     def __init__(self, config: OfflineTD3Config):
         super().__init__(config)
@@ -66,7 +69,7 @@ class OfflineTD3(Policy):
             )
             return cls(config)
         src = from_pretrained(source)
-        kind = src.config.model_type
+        kind = src.config.model_type if isinstance(src, Policy) else "TD3 expert"  # else an ExpertActor
         if kind not in ("maskdp", "gpt"):
             raise ValueError(f"offline RL finetunes a MaskDP or GPT checkpoint; {source} is a {kind}")
         fixed = sorted(set(fields) & {"width", "heads", "depth", "obs_dim", "action_dim", "domain", "init"})
@@ -75,6 +78,7 @@ class OfflineTD3(Policy):
         c = src.config
         if domain is not None and domain != c.domain:
             raise ValueError(f"{source} was pretrained on {c.domain}, not {domain}")
+        task_spec(c.domain, task)  # a task of the source's domain
         context = fields.pop("context", OfflineTD3Config.context)
         if context > c.context:
             raise ValueError(f"context {context} exceeds the {c.context} steps {source} was pretrained on")
@@ -172,6 +176,7 @@ class OfflineTD3(Policy):
             return self._flat[1]
         if not hasattr(dataset, "rewards"):
             raise TypeError("OfflineTD3 trains on a TrajectoryDataset with rewards (dataset.rewards)")
+        self._check_task_of(dataset)
         lengths = np.asarray(dataset.lengths, np.int64)
         offsets = np.concatenate([[0], np.cumsum(lengths + 1)[:-1]])
         data = (
@@ -183,6 +188,21 @@ class OfflineTD3(Policy):
         )
         self._flat = (dataset, data)
         return data
+
+    def _check_task_of(self, dataset) -> None:
+        """Refuse a dataset whose `task_names` name tasks (``"walker-walk"``, as
+        `TrajectoryDataset.from_directories` labels a task's directory) other than this policy's
+        own alone: its rewards are another task's. Labels that name no task are not checked."""
+        from maskdp_envs.tasks import all_tasks
+
+        own = f"{self.config.domain}-{self.config.task}"
+        names = set(getattr(dataset, "task_names", ()))
+        if self.config.task and names & {f"{d}-{t}" for d, t in all_tasks()} and names != {own}:
+            raise ValueError(
+                f"this OfflineTD3 learns {own} from the dataset's rewards, but the dataset's episodes are of "
+                f"{sorted(names)} (its task_names), so their rewards are not {own}'s alone; train it on {own} "
+                "data, or build it for the data's task (from_source(..., task=...))"
+            )
 
     def forward(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         cfg = self.config
@@ -246,10 +266,9 @@ class OfflineTD3(Policy):
 
     @torch.no_grad()
     def act(self, observation, kind: str | None = None) -> np.ndarray:
-        """Action(s) for one flat task observation [D] or a batch [N, D]."""
-        if kind not in (None, "task"):
-            raise ValueError(f"OfflineTD3 acts in plain task envs, not in a {kind} env")
-        obs, batched = self._check_flat(observation)
+        """Action(s) for one flat task observation [D] or a batch [N, D], or for the Dict
+        observation of a goal, multigoal or prompt env (its "observation" entry, [D] or [N, D])."""
+        obs, batched = self._check_flat(observation, kind)
         T = self.config.context
         states = torch.zeros(len(obs), T, self.config.obs_dim)
         reads_actions = self.config.actor_reads == "states+actions"
@@ -282,7 +301,7 @@ class OfflineTD3(Policy):
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True, kind=None):
         """SB3-style (action, state); `episode_start` (one bool per env) clears those envs' windows."""
-        obs, batched = self._check_flat(observation)
+        obs, batched = self._check_flat(observation, kind)
         if episode_start is not None:
             raw = np.asarray(episode_start)
             if raw.dtype.kind not in "biu" or raw.size != len(obs) or raw.ndim > 1:
@@ -292,21 +311,25 @@ class OfflineTD3(Policy):
             self.reset(np.flatnonzero(np.atleast_1d(raw).astype(bool)))
         return self.act(observation, kind), state
 
-    def _check_flat(self, observation) -> tuple[np.ndarray, bool]:
+    def _check_flat(self, observation, kind: str | None = None) -> tuple[np.ndarray, bool]:
+        """The states to act on as a checked [N, D] batch, and whether they came batched."""
+        self._check_float32_cpu()
+        if kind is not None:
+            self._check_kind(kind)
         D = self.config.obs_dim
-        try:
-            obs = np.asarray(observation, dtype=np.float32)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"observation is not a numeric array: {err}") from None
+        obs, name = task_state(observation, "OfflineTD3")
+        if kind not in (None, "task") and name == "observation":
+            raise ValueError(
+                f"got a flat observation, which plain task envs emit, with kind={kind!r}; a {kind} env's "
+                "observations are Dicts (OfflineTD3 acts on their 'observation')"
+            )
         if obs.ndim not in (1, 2) or obs.shape[-1] != D:
             raise ValueError(
-                f"observation has shape {obs.shape}; this offline-td3 checkpoint "
+                f"{name} has shape {obs.shape}; this offline-td3 checkpoint "
                 f"({self.config.domain}-{self.config.task}) expects ({D},) or (N, {D})"
             )
-        if not np.isfinite(obs).all():
-            raise ValueError("observation contains NaN or inf")
         mean, std = self.state_mean.numpy(), self.state_std.numpy()
         if (np.abs(obs - mean) > MAX_STD * std).any():
-            raise ValueError(f"observation is more than {MAX_STD:.0e} standard deviations from the training data")
+            raise ValueError(f"{name} is more than {MAX_STD:.0e} standard deviations from the training data")
         batched = obs.ndim == 2
         return (obs if batched else obs[None]), batched

@@ -203,7 +203,8 @@ def load_data(domain: str, task: str, data_root=None):
             f"no exploratory dataset at {path}; build it with "
             f"`maskdp-zoo collect --task {domain} --dataset exploratory`"
         )
-    return TrajectoryDataset(read_episodes(path)), read_metadata(path)
+    # labelled with its task: its rewards are that task's (relabelled), and OfflineTD3 refuses another's
+    return TrajectoryDataset(read_episodes(path), task_names=[f"{domain}-{task}"]), read_metadata(path)
 
 
 def finetune(
