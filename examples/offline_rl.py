@@ -9,8 +9,9 @@ GPT's or random ones):
 1. on its card's episodes, `episode_returns` (reset seeds 500000 + j, the episodes side by
    side, one batched call per step): this prints the return the card states;
 2. in Stable-Baselines3's `evaluate_policy` on `gym.make("maskdp/walker-<task>-v0")`, as
-   any SB3 agent would be (needs `pip install stable-baselines3`; SB3 seeds the env once
-   and lets it reseed itself, so these episodes differ from the card's).
+   any SB3 agent would be (stable-baselines3 comes with the `bench` and `test` extras;
+   `--sb3-episodes 0` skips this; SB3 seeds the env once and lets it reseed itself, so these
+   episodes differ from the card's).
 
 Both run on one torch thread (`threads=`, see `maskdp_zoo.threads`).
 """
@@ -42,7 +43,13 @@ def main():
         seeds = f"reset seeds {CARD_SEED}..{CARD_SEED + args.episodes - 1}"
         print(f"1. {name}: {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} episodes ({seeds})")
         if args.sb3_episodes:
-            from stable_baselines3.common.evaluation import evaluate_policy
+            try:
+                from stable_baselines3.common.evaluation import evaluate_policy
+            except ImportError:
+                raise SystemExit(
+                    "part 2 needs stable-baselines3: pip install -c constraints.txt -e '.[bench]' "
+                    "(or run with --sb3-episodes 0)"
+                ) from None
             from stable_baselines3.common.monitor import Monitor
 
             env = Monitor(gym.make(f"maskdp/walker-{args.task}-v0"))
