@@ -306,6 +306,23 @@ def test_bad_goal_observations_are_clear_errors(goal_obs, edit, message):
     assert np.isfinite(policy.act(goal_obs[0])).all()
 
 
+def test_the_state_bound_follows_the_statistics_when_they_change(goal_obs):
+    """The bound acting checks against is cached; new statistics (set_normalization, a
+    loaded state dict) must move it."""
+    from maskdp_zoo.data.dataset import Stats
+
+    policy = MaskDP.from_pretrained("maskdp-walker")
+    obs = dict(goal_obs[0])
+    policy.act(obs)
+    far = Stats(mean=obs["observation"] + 1e3, std=np.full(24, 1e-6, np.float32))
+    saved = {k: v.clone() for k, v in policy.state_dict().items()}
+    policy.set_normalization(far)
+    with pytest.raises(ValueError, match=r"'observation'\] is more than 1e\+06 standard deviations"):
+        policy.act(obs)
+    policy.load_state_dict(saved)
+    assert np.isfinite(policy.act(obs)).all()
+
+
 def test_batch_sizes_must_agree_and_episode_start_must_fit_the_batch(goal_obs):
     policy = MaskDP.from_pretrained("maskdp-walker")
     b = batch(goal_obs[0], 2)

@@ -42,6 +42,7 @@ OBS_SCHEMA = {
 OWN_KEYS = {"goal": "desired_goal", "multigoal": "goals", "prompt": "prompt_observations"}  # what marks each kind
 FREE_SIZES = {"K": "goals", "C": "prompt steps"}
 MAX_STD = 1e6  # states further than this many training standard deviations are refused
+STATE_KEYS = ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations")  # bounded as states
 
 
 def spoken(items, last: str = "and") -> str:
@@ -171,22 +172,35 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             for i, t in enumerate(trailing):
                 if t in FREE_SIZES and t not in fixed_by:
                     sizes[t], fixed_by[t] = v.shape[1 + i], key
-        for k, v in obs.items():
-            if not np.isfinite(v).all():
-                raise ValueError(f"observation[{k!r}] contains NaN or inf")
+        mean, limit = self._state_bound()
+        for k, v in obs.items():  # one pass per key: |state - mean| <= limit is False on NaN too
+            ok = (np.abs(v - mean) <= limit).all() if k in STATE_KEYS else np.isfinite(v).all()
+            if not ok:
+                self._refuse_values(k, v)
         if "time_left" in obs and (obs["time_left"] < 0).any():
             raise ValueError(f"observation['time_left'] must be >= 0; got {obs['time_left'].min():g}")
         if "prompt_actions" in obs and (np.abs(obs["prompt_actions"]) > 1 + 1e-6).any():
             raise ValueError("observation['prompt_actions'] lies outside the action space [-1, 1]")
-        mean, limit = self.state_mean.cpu().numpy(), MAX_STD * self.state_std.cpu().numpy()
-        for k in ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations"):
-            if k in obs and (np.abs(obs[k] - mean) > limit).any():
-                raise ValueError(
-                    f"observation[{k!r}] is more than {MAX_STD:.0e} standard deviations from the "
-                    f"training data (largest |value| {np.abs(obs[k]).max():.3g}); this model is not "
-                    "defined there"
-                )
         return obs, batched, kind
+
+    @staticmethod
+    def _refuse_values(key: str, v: np.ndarray):
+        if not np.isfinite(v).all():
+            raise ValueError(f"observation[{key!r}] contains NaN or inf")
+        raise ValueError(
+            f"observation[{key!r}] is more than {MAX_STD:.0e} standard deviations from the training "
+            f"data (largest |value| {np.abs(v).max():.3g}); this model is not defined there"
+        )
+
+    def _state_bound(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state statistics as numpy, (mean, MAX_STD * std), computed again only when the
+        buffers change (loading, `set_normalization`, a cast): acting checks every call against them."""
+        key = tuple((t.data_ptr(), t._version, t.dtype) for t in (self.state_mean, self.state_std))
+        cached = self.__dict__.get("_bound")  # not a module attribute: kept out of state_dict
+        if cached is None or cached[0] != key:
+            mean, std = (t.detach().cpu().numpy().copy() for t in (self.state_mean, self.state_std))
+            cached = self.__dict__["_bound"] = (key, (mean, MAX_STD * std))
+        return cached[1]
 
     def kind_of(self, obs: dict[str, np.ndarray]) -> str:
         """The env kind an observation comes from, where the caller does not say: the kind whose
@@ -246,8 +260,11 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
 
     def _check_float32_cpu(self) -> None:
         """Acting runs on the CPU in float32 (its input checks and every measured result assume
-        it); refuse a policy moved to another dtype or device, saying how to move it back."""
-        p = next(self.parameters())
+        it); refuse a policy moved to another dtype or device, saying how to move it back. The
+        first parameter is looked up once: casts and moves change its data in place."""
+        p = self.__dict__.get("_first_parameter")  # not a module attribute, so not registered
+        if p is None:
+            p = self.__dict__["_first_parameter"] = next(self.parameters())
         if p.dtype != torch.float32 or p.device.type != "cpu":
             rounded = torch.finfo(p.dtype).bits < 32  # float16, bfloat16: the cast lost the weights' last bits
             raise RuntimeError(
