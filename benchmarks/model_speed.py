@@ -14,9 +14,12 @@ Per preset:
   softmax(QK^T / sqrt(d)) V (ratio = fused / naive). The four are timed interleaved, so load
   affects them alike; and the optimiser step alone, fused against the loop;
 - the training step's achieved FLOP/s (forward + backward FLOPs counted by torch's
-  FlopCounterMode) as a fraction of a plain matmul of the model's width doing the same
-  FLOPs in the same process, and the share of the step's time spent in matrix products
-  (torch's profiler): 1 / that share bounds what any removal of the other work can gain;
+  FlopCounterMode, attention's products included, which torch counts on GPUs only) as a
+  fraction of plain matmuls of the model's width doing the same FLOPs, timed in the same
+  rounds as the steps; the share of the step's time spent in matrix products (torch's
+  profiler), where 1 / that share bounds what any removal of the other work can gain; and
+  the rate of those products themselves (their FLOPs over their time) against the same
+  plain matmuls;
 - closed-loop decision latency of `act()` at batch 1 against the bare model forward it runs
   on the same query, which decodes only the next action's token in the decoder's last block
   (ratio act / forward; the full inpainting is timed beside it), and the latency of one
@@ -100,13 +103,17 @@ def full_decoding_loss(policy, b):
     return m.forward_loss(states, b["actions"], *m(states, b["actions"], b["visible"]), b["visible"])
 
 
-def pretrain_rates(policy, batch, repeats) -> dict:
+def pretrain_rates(policy, batch, repeats, step_flops) -> tuple[dict, float]:
     """Sequences/s of four training-step paths, each call one step on a fixed batch per mask
     ratio of the config (a step's cost depends on how many tokens it hides), timed
     interleaved (medians). "default" is `fit`'s; "full" decodes every token with the fused
     optimiser; "reference" decodes every token with torch's per-tensor Adam loop, the
-    implementation before both; "naive" is the default with attention written out."""
+    implementation before both; "naive" is the default with attention written out.
+    Timed in the same rounds, so that load falls on it alike: plain matmuls of the model's
+    width (`same_width_matmuls`) doing the FLOPs of the default call; their FLOP/s is returned too."""
     batches = ratio_batches(policy, batch)
+    width, rows = policy.config.width, batch * 2 * policy.config.context
+    matmuls = same_width_matmuls(width, rows, len(batches) * step_flops)
     default = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
     reference = torch.optim.Adam(policy.parameters(), lr=1e-4)  # the per-tensor loop
 
@@ -126,8 +133,11 @@ def pretrain_rates(policy, batch, repeats) -> dict:
         "full": lambda: steps(default, lambda b: full_decoding_loss(policy, b)[0]),
         "reference": lambda: steps(reference, lambda b: full_decoding_loss(policy, b)[0]),
         "naive": naive_steps,
+        "matmul": matmuls,
     }
-    return {k: len(batches) * batch / v for k, v in interleaved(paths, repeats).items()}
+    seconds = interleaved(paths, repeats)
+    matmul_seconds = seconds.pop("matmul")
+    return {k: len(batches) * batch / v for k, v in seconds.items()}, matmuls.flops / matmul_seconds
 
 
 def optimizer_steps(policy, batch, repeats) -> dict:
@@ -146,9 +156,9 @@ def ratio_batches(policy, batch):
     return [pretrain_batch(policy, batch, r) for r in policy.config.mask_ratios]
 
 
-def matmul_share(policy, batch) -> float:
+def matmul_share(policy, batch) -> tuple[float, float]:
     """Share of a default training step's self CPU time in matrix products (one step per
-    mask ratio)."""
+    mask ratio), and their seconds per step under the profiler."""
     from torch.profiler import profile
 
     optimizer = make_optimizer(policy, TrainConfig(lr=1e-4), torch.device("cpu"))
@@ -160,28 +170,58 @@ def matmul_share(policy, batch) -> float:
             optimizer.step()
     events = prof.key_averages()
     total = sum(e.self_cpu_time_total for e in events)
-    return sum(e.self_cpu_time_total for e in events if e.key in {"aten::mm", "aten::addmm", "aten::bmm"}) / total
+    products = sum(e.self_cpu_time_total for e in events if e.key in {"aten::mm", "aten::addmm", "aten::bmm"})
+    return products / total, products * 1e-6 / len(policy.config.mask_ratios)
 
 
-def step_flops(policy, batch) -> float:
-    """FLOPs of one training step (forward and backward), as torch counts them; the mean
-    over the config's mask ratios."""
-    from torch.utils.flop_counter import FlopCounterMode
+def flop_counter():
+    """Torch's FlopCounterMode, with attention's products counted too: the model's FLOPs,
+    QK^T and PV forward and the four products of their gradients backward. Torch's formulas
+    cover the GPU attention kernels only (and count the scores recomputed backward, which is
+    the kernel's choice, not the model's work)."""
+    from torch.utils import flop_counter as fc
 
+    def forward(q, k, v, *_, **__):  # each argument arrives as its shape
+        return fc.sdpa_flop_count(q, k, v)
+
+    def backward(grad_out, q, k, v, *_, **__):
+        return 2 * fc.sdpa_flop_count(q, k, v)
+
+    aten = torch.ops.aten
+    cpu_attention = {
+        aten._scaled_dot_product_flash_attention_for_cpu: forward,
+        aten._scaled_dot_product_flash_attention_for_cpu_backward: backward,
+    }
+    return fc.FlopCounterMode(display=False, custom_mapping=cpu_attention)
+
+
+def step_flops(policy, batch) -> tuple[float, float]:
+    """FLOPs of one training step (forward and backward), attention's included, and those of
+    its linear layers' products alone (mm, addmm); the means over the config's mask ratios."""
     batches = ratio_batches(policy, batch)
-    with FlopCounterMode(display=False) as counter:
+    with flop_counter() as counter:
         for b in batches:
             loss, _ = policy(b)
             loss.backward()
     policy.zero_grad(set_to_none=True)
-    return float(counter.get_total_flops()) / len(batches)
+    per_op = {str(op): n for op, n in counter.get_flop_counts()["Global"].items()}
+    products = per_op.get("aten.mm", 0) + per_op.get("aten.addmm", 0)
+    return float(counter.get_total_flops()) / len(batches), float(products) / len(batches)
 
 
-def matmul_rate(width: int, rows: int, repeats: int) -> float:
-    """FLOP/s of [rows, width] x [width, 4 width], the shape of the model's MLP layers."""
+def same_width_matmuls(width: int, rows: int, flops: float):
+    """A call doing about `flops` FLOPs as [rows, width] x [width, 4 width] products, the
+    shape of the model's MLP layers over the whole batch; `.flops` is what it does."""
     x, w = torch.randn(rows, width), torch.randn(width, 4 * width)
-    seconds = timed(lambda: torch.mm(x, w), repeats)
-    return 2.0 * rows * width * 4 * width / seconds
+    one = 2.0 * rows * width * 4 * width
+    n = max(1, round(flops / one))
+
+    def call():
+        for _ in range(n):
+            torch.mm(x, w)
+
+    call.flops = n * one
+    return call
 
 
 @contextlib.contextmanager
@@ -208,13 +248,12 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     torch.manual_seed(0)
     policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
     cfg, D = policy.config, policy.config.obs_dim
-    rates = pretrain_rates(policy, batch, repeats)
+    flops, product_flops = step_flops(policy, batch)
+    rates, peak = pretrain_rates(policy, batch, repeats, flops)
     fused = rates["default"]
-    flops = step_flops(policy, batch)
-    mm_share = matmul_share(policy, batch)
+    mm_share, product_seconds = matmul_share(policy, batch)
     opt_ms = optimizer_steps(policy, batch, repeats)
     achieved = flops * fused / batch
-    peak = matmul_rate(cfg.width, batch * 2 * cfg.context, max(3, repeats))
     policy.eval()
     one = goal_obs(1, D)
     single = {k: v[0] for k, v in one.items()}
@@ -275,6 +314,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "train_gflop_per_s": round(achieved / 1e9, 2),
         "matmul_gflop_per_s_same_width": round(peak / 1e9, 2),
         "train_fraction_of_matmul_rate": round(achieved / peak, 3),
+        "train_attention_share_of_flops": round(1 - product_flops / flops, 3),
+        "train_products_fraction_of_matmul_rate": round(product_flops / product_seconds / peak, 3),
         "decision_ms_batch1": round(lat1 * 1e3, 2),
         "bare_forward_ms_batch1": round(fwd1 * 1e3, 2),
         "decision_ratio_act_over_forward": round(lat1 / fwd1, 3),
