@@ -65,14 +65,6 @@ def attention(fn):
         layers.F.scaled_dot_product_attention = saved
 
 
-def timed(fn, repeats):
-    fn()  # warm-up
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        fn()
-    return (time.perf_counter() - t0) / repeats
-
-
 def interleaved(paths: dict, repeats: int) -> dict:
     """Median seconds per call of each path, timed in turns (the order rotating every round),
     so that load on a shared machine falls on all of them alike."""

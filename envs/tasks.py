@@ -118,8 +118,9 @@ def quiet_settotalmass() -> None:
     quadruped models use MuJoCo's deprecated `settotalmass`, which absl logs once per model
     compiled. Only that message is dropped (idempotent)."""
     absl = logging.getLogger("absl")
-    if not any(isinstance(f, _DropSetTotalMass) for f in absl.filters):
-        absl.addFilter(_DropSetTotalMass())
+    if any(isinstance(f, _DropSetTotalMass) for f in absl.filters):
+        return  # done already (every cheetah or quadruped env made calls this)
+    absl.addFilter(_DropSetTotalMass())
     warnings.filterwarnings("ignore", message=".*settotalmass.*")
 
 

@@ -11,7 +11,6 @@ it for training with `TrajectoryDataset.from_minari(id)`. Needs the minari extra
 from __future__ import annotations
 
 import json
-import os
 import re
 
 from maskdp_zoo.commands.common import check_writable_dir
@@ -31,9 +30,10 @@ def run(args) -> int:
         raise SystemExit(f"--id must look like namespace/name-v0 (Minari's dataset ids); got {args.id!r}")
     if not Path(args.data, "metadata.json").exists():
         raise FileNotFoundError(f"{args.data} is not one of our dataset directories (no metadata.json)")
-    root = args.root or os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets"
-    check_writable_dir(root, "--root" if args.root else "Minari's datasets root (--root, $MINARI_DATASETS_PATH)")
-    from maskdp_zoo.data.minari_io import to_minari
+    from maskdp_zoo.data.minari_io import datasets_root, to_minari
+
+    where = "--root" if args.root else "Minari's datasets root (--root, $MINARI_DATASETS_PATH)"
+    check_writable_dir(datasets_root(args.root), where)
 
     dataset = to_minari(args.data, args.id, root=args.root)
     print(json.dumps({"id": args.id, "episodes": dataset.total_episodes, "steps": dataset.total_steps}))

@@ -35,6 +35,11 @@ def _minari():
     return minari
 
 
+def datasets_root(root=None) -> Path:
+    """Where Minari keeps local datasets: `root`, else its own default."""
+    return Path(root or os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets")
+
+
 @contextmanager
 def _root(root):
     """Point Minari at `root` for the duration (its functions read the variable at call time)."""
@@ -110,10 +115,9 @@ def from_minari(dataset_id: str, root=None) -> list[dict[str, np.ndarray]]:
     with _root(root):
         local = minari.list_local_datasets()
         if dataset_id not in local:
-            where = root or os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets"
             raise FileNotFoundError(
-                f"no local Minari dataset {dataset_id!r} under {where} (found: {sorted(local) or 'none'}); "
-                "nothing is downloaded"
+                f"no local Minari dataset {dataset_id!r} under {datasets_root(root)} "
+                f"(found: {sorted(local) or 'none'}); nothing is downloaded"
             )
         dataset = minari.load_dataset(dataset_id)
         episodes = []

@@ -243,9 +243,7 @@ def evaluate(
     `suite_dir`: read the seeds' suites from there (`maskdp-zoo suites --out`), not the bundle.
     `threads`: torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`), so the
     scores do not depend on the machine's core count."""
-    domain, _, task_name = str(task).partition("-")
-    check_task(domain, task_name)
-    check_run_arguments(kind, num_envs, limit, horizon, start)
+    domain, _, task_name = str(task).partition("-")  # run_suite checks the task and the other arguments
     seeds = list(seeds) if not isinstance(seeds, (int, np.integer)) else [seeds]
     if not seeds or not all(_is_int(s) and s >= 0 for s in seeds):
         raise ValueError(f"seeds must be one or more integers >= 0 (suite seeds); got {seeds!r}")

@@ -207,8 +207,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         own key it holds ('goals': multigoal, 'prompt_observations': prompt, 'desired_goal'
         without 'goals': goal, none of them: a plain task env). An observation holding the own
         keys of two kinds is refused; pass `kind=` to `act` or `predict` to say which."""
-        own = {"multigoal": "goals" in obs, "prompt": "prompt_observations" in obs}
-        own["goal"] = "desired_goal" in obs and not own["multigoal"]
+        own = {kind: key in obs for kind, key in OWN_KEYS.items()}
+        own["goal"] = own["goal"] and not own["multigoal"]  # a multigoal observation shows its desired_goal too
         found = [k for k, present in own.items() if present]
         if len(found) > 1:
             raise ValueError(

@@ -268,7 +268,9 @@ class OfflineTD3(Policy):
     def act(self, observation, kind: str | None = None) -> np.ndarray:
         """Action(s) for one flat task observation [D] or a batch [N, D], or for the Dict
         observation of a goal, multigoal or prompt env (its "observation" entry, [D] or [N, D])."""
-        obs, batched = self._check_flat(observation, kind)
+        return self._act_checked(*self._check_flat(observation, kind))
+
+    def _act_checked(self, obs: np.ndarray, batched: bool) -> np.ndarray:
         T = self.config.context
         states = torch.zeros(len(obs), T, self.config.obs_dim)
         reads_actions = self.config.actor_reads == "states+actions"
@@ -309,7 +311,8 @@ class OfflineTD3(Policy):
                     f"episode_start must hold one bool per env ({len(obs)}); got {raw.dtype} of shape {raw.shape}"
                 )
             self.reset(np.flatnonzero(np.atleast_1d(raw).astype(bool)))
-        return self.act(observation, kind), state
+        with torch.no_grad():
+            return self._act_checked(obs, batched), state
 
     def _check_flat(self, observation, kind: str | None = None) -> tuple[np.ndarray, bool]:
         """The states to act on as a checked [N, D] batch, and whether they came batched."""
@@ -328,8 +331,8 @@ class OfflineTD3(Policy):
                 f"{name} has shape {obs.shape}; this offline-td3 checkpoint "
                 f"({self.config.domain}-{self.config.task}) expects ({D},) or (N, {D})"
             )
-        mean, std = self.state_mean.numpy(), self.state_std.numpy()
-        if (np.abs(obs - mean) > MAX_STD * std).any():
+        mean, limit = self._state_bound()
+        if (np.abs(obs - mean) > limit).any():
             raise ValueError(f"{name} is more than {MAX_STD:.0e} standard deviations from the training data")
         batched = obs.ndim == 2
         return (obs if batched else obs[None]), batched
