@@ -40,6 +40,7 @@ import numpy as np
 import torch
 
 import maskdp_zoo.models.layers as layers
+import maskdp_zoo.models.maskdp as maskdp_model
 from maskdp_zoo import MaskDP, preset
 from maskdp_zoo.models.configs import TrainConfig
 from maskdp_zoo.training.fit import make_optimizer
@@ -63,6 +64,37 @@ def attention(fn):
         yield
     finally:
         layers.F.scaled_dot_product_attention = saved
+
+
+def gather_rows(x, index):
+    """`layers.take_rows` as it was written before: torch.gather with an expanded index."""
+    return torch.gather(x, 1, index[..., None].expand(-1, -1, x.shape[-1]))
+
+
+def gather_decoder_input(self, latent, visible, valid=None):
+    """`MaskDPModel._decoder_input` as it was written before: the encoded tokens gathered to
+    every position, then the mask token put in place of the hidden ones (torch.where)."""
+    B, L = visible.shape
+    rank = (visible.cumsum(1) - 1).clamp(min=0)
+    placed = gather_rows(latent, rank)
+    full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
+    s_tok, a_tok = layers.split(full)
+    x = layers.interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
+    x = x + self.positions(L, None if valid is None else valid.sum(1))
+    attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
+    return x, attn
+
+
+@contextlib.contextmanager
+def gathers():
+    """Within it the model moves its tokens as the reference implementation did."""
+    saved = layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._decoder_input
+    layers.take_rows = maskdp_model.take_rows = gather_rows
+    maskdp_model.MaskDPModel._decoder_input = gather_decoder_input
+    try:
+        yield
+    finally:
+        layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._decoder_input = saved
 
 
 def interleaved(paths: dict, repeats: int) -> dict:
@@ -120,10 +152,19 @@ def pretrain_rates(policy, batch, repeats, step_flops) -> tuple[dict, float]:
         with attention(naive_attention):
             steps(default)
 
+    def reference_steps():
+        with gathers():
+            steps(reference, lambda b: full_decoding_loss(policy, b)[0])
+
+    def gather_steps():
+        with gathers():
+            steps(default)
+
     paths = {
         "default": lambda: steps(default),
         "full": lambda: steps(default, lambda b: full_decoding_loss(policy, b)[0]),
-        "reference": lambda: steps(reference, lambda b: full_decoding_loss(policy, b)[0]),
+        "reference": reference_steps,
+        "gathers": gather_steps,
         "naive": naive_steps,
         "matmul": matmuls,
     }
@@ -297,6 +338,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "pretrain_ratio_over_reference": round(fused / rates["reference"], 3),
         "pretrain_sequences_per_s_full_decoding": round(rates["full"], 1),
         "pretrain_ratio_over_full_decoding": round(fused / rates["full"], 3),
+        "pretrain_sequences_per_s_gathers": round(rates["gathers"], 1),
+        "pretrain_ratio_over_gathers": round(fused / rates["gathers"], 3),
         "pretrain_sequences_per_s_naive_attention": round(rates["naive"], 1),
         "pretrain_ratio_fused_over_naive": round(fused / rates["naive"], 3),
         "train_matmul_share_of_step": round(mm_share, 3),

@@ -3,6 +3,7 @@
 import importlib.util
 from pathlib import Path
 
+import pytest
 import torch
 
 from maskdp_zoo.models.layers import SelfAttention
@@ -31,3 +32,38 @@ def test_model_speed_counts_the_flops_of_attention_on_cpu():
     linear = sum(n for op, n in per_op.items() if op in ("aten.mm", "aten.addmm"))
     assert linear == 3 * 2 * B * L * W * (3 * W + W)  # qkv and proj: forward, dX and dW
     assert counter.get_total_flops() - linear == 6 * 2 * B * L * L * W
+
+
+@pytest.mark.parametrize("loss", ["masked", "total"])
+def test_the_training_step_gives_the_reference_implementations_loss_and_gradients(loss):
+    """`fit`'s step (with the masked loss only the hidden tokens decoded; tokens moved by
+    `take_rows`) against the benchmark's reference (every token decoded, tokens moved by
+    torch.gather and placed by torch.where, as the model was first written), on fixed
+    batches at every mask ratio of the config."""
+    from maskdp_zoo import MaskDP, preset
+
+    model_speed = load_benchmark("model_speed")
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", loss=loss))
+    params = [p for p in policy.parameters() if p.requires_grad]
+    for b in model_speed.ratio_batches(policy, 8):
+        fast, _ = policy(b)
+        with model_speed.gathers():
+            reference, _ = model_speed.full_decoding_loss(policy, b)
+        torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-7)
+        for g_fast, g_ref in zip(torch.autograd.grad(fast, params), torch.autograd.grad(reference, params)):
+            torch.testing.assert_close(g_fast, g_ref, atol=1e-6, rtol=1e-4)
+
+
+def test_the_reference_moves_tokens_as_take_rows_does():
+    """`take_rows` gives torch.gather's values and gradients, at batch 1 and above."""
+    from maskdp_zoo.models.layers import take_rows
+
+    model_speed = load_benchmark("model_speed")
+    for B in (1, 5):
+        x = torch.randn(B, 12, 8, requires_grad=True)
+        index = torch.stack([torch.randperm(12)[:7] for _ in range(B)])
+        g = torch.randn(B, 7, 8)
+        fast, slow = take_rows(x, index), model_speed.gather_rows(x, index)
+        assert torch.equal(fast, slow)
+        assert torch.equal(*(torch.autograd.grad(y, x, g)[0] for y in (fast, slow)))

@@ -86,10 +86,8 @@ class Block(nn.Module):
         if rows is None:
             x = x + self.attn(h, causal=causal, attn_mask=attn_mask)
         else:
-            index = (rows[:, None] if rows.ndim == 1 else rows)[..., None].expand(-1, -1, x.shape[-1])
-            x = torch.gather(x, 1, index) + self.attn(
-                h, causal=causal, attn_mask=attn_mask, queries=torch.gather(h, 1, index)
-            )
+            index = rows[:, None] if rows.ndim == 1 else rows
+            x = take_rows(x, index) + self.attn(h, causal=causal, attn_mask=attn_mask, queries=take_rows(h, index))
         return x + self.mlp(self.ln2(x))
 
 
@@ -127,6 +125,16 @@ def init_weights(module: nn.Module) -> None:
         elif isinstance(m, nn.LayerNorm):
             nn.init.ones_(m.weight)
             nn.init.zeros_(m.bias)
+
+
+def take_rows(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """x [B, L, W], index [B, M] (token numbers of each row) -> [B, M, W]: row b's tokens
+    index[b]. The values (and gradients) of `torch.gather(x, 1, index[..., None].expand(-1, -1, W))`,
+    as one `index_select` over the flattened tokens, which is several times faster on the CPU,
+    forward and backward (`python benchmarks/model_speed.py` times the model built on it)."""
+    B, L, W = x.shape
+    flat = index.reshape(-1) if B == 1 else (index + L * torch.arange(B, device=index.device)[:, None]).reshape(-1)
+    return x.reshape(B * L, W).index_select(0, flat).view(B, index.shape[1], W)
 
 
 def interleave(states: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:

@@ -18,7 +18,16 @@ import torch
 from torch import nn
 
 from maskdp_zoo.models.configs import MaskDPConfig
-from maskdp_zoo.models.layers import Transformer, head, init_weights, interleave, positions, sincos_table, split
+from maskdp_zoo.models.layers import (
+    Transformer,
+    head,
+    init_weights,
+    interleave,
+    positions,
+    sincos_table,
+    split,
+    take_rows,
+)
 
 POS_SCALE = 0.5  # the official code halves the sin-cos table
 
@@ -87,7 +96,7 @@ class MaskDPModel(nn.Module):
         counts = visible.sum(1)
         K = int(counts.max())
         order = torch.argsort((~visible).to(torch.int8), dim=1, stable=True)[:, :K]  # visible first, in order
-        x = torch.gather(tokens, 1, order[..., None].expand(-1, -1, tokens.shape[-1]))  # [B, K, W]
+        x = take_rows(tokens, order)  # [B, K, W]
         pad = torch.arange(K, device=tokens.device)[None] >= counts[:, None]  # [B, K]
         attn = None if not pad.any() else (~pad)[:, None, None, :]
         return self.encoder(x, attn_mask=attn), pad
@@ -116,10 +125,11 @@ class MaskDPModel(nn.Module):
     def _decoder_input(self, latent, visible, valid=None) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The decoder's input tokens [B, L, W]: the encoded tokens in place among mask tokens,
         projected, with positions; and its attention mask (None: every token exists)."""
-        B, L = visible.shape
-        rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
-        placed = torch.gather(latent, 1, rank[..., None].expand(-1, -1, latent.shape[-1]))  # [B, L, W]
-        full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
+        (B, L), (K, W) = visible.shape, latent.shape[1:]
+        # each token's row in one table of every encoded token and, last, the mask token
+        rank = (visible.cumsum(1) - 1).clamp(min=0) + K * torch.arange(B, device=visible.device)[:, None]
+        table = torch.cat([latent.reshape(B * K, W), self.mask_token.to(latent.dtype).view(1, W)])
+        full = table.index_select(0, torch.where(visible, rank, B * K).reshape(-1)).view(B, L, W)
         s_tok, a_tok = split(full)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
         x = x + self.positions(L, None if valid is None else valid.sum(1))
@@ -165,8 +175,7 @@ class MaskDPModel(nn.Module):
         steps_s = torch.argsort(visible[:, 0::2].to(torch.int8), dim=1, stable=True)[:, :n_s]
         steps_a = torch.argsort(visible[:, 1::2].to(torch.int8), dim=1, stable=True)[:, :n_a]
         out = self.decoder(x, rows=torch.cat([2 * steps_s, 2 * steps_a + 1], dim=1))  # [B, n_s + n_a, W]
-        target_s = torch.gather(states, 1, steps_s[..., None].expand(-1, -1, states.shape[-1]))
-        target_a = torch.gather(actions, 1, steps_a[..., None].expand(-1, -1, actions.shape[-1]))
+        target_s, target_a = take_rows(states, steps_s), take_rows(actions, steps_a)
         err_s = (self.state_head(out[:, :n_s]) - target_s).pow(2).mean(-1)  # [B, n_s]
         err_a = (self.action_head(out[:, n_s:]) - target_a).pow(2).mean(-1)
         loss = (err_s.sum() + err_a.sum()) / (err_s.numel() + err_a.numel())
