@@ -74,8 +74,9 @@ def goal_query(
         goals, steps, last = goals[: len(inside)], inside, inside[-1]
     length = max(last + 1, context) if query_window == "context" else last + 1
     q = Query.empty(length, len(state), action_dim)
-    for j, (s, a) in enumerate(history):
-        q.states[j], q.actions[j], q.state_mask[j], q.action_mask[j] = s, a, True, True
+    if h:  # the pairs as two slices, not one assignment per step
+        q.states[:h], q.actions[:h] = (np.asarray(x, np.float32) for x in zip(*history))
+        q.state_mask[:h] = q.action_mask[:h] = True
     q.states[h], q.state_mask[h] = state, True
     for g, p in zip(goals, steps):
         q.states[p], q.state_mask[p] = g, True
