@@ -24,7 +24,8 @@ Per preset:
   on the same query, which decodes only the next action's token in the decoder's last block
   (ratio act / forward; the full inpainting is timed beside it), and the latency of one
   batch-32 call against 32 single-env calls (ratio 32 single / batched), with the batch-32
-  call that decodes every token (open loop's first plan) beside it.
+  call that decodes every token (open loop's first plan) beside it, and the batch-32 call
+  with the tokens moved as the reference moves them (`gathers`).
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -326,7 +327,12 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
 
     t = interleaved({"act1": act1, "forward1": forward1, "full1": full1}, 10 * repeats)
     lat1, fwd1, whole1 = t["act1"], t["forward1"], t["full1"]
-    t = interleaved({"act32": act32, "full32": full32, "loop32": loop32}, max(3, repeats // 2))
+
+    def gathers32():  # the same batch-32 call with the tokens moved as the reference moved them
+        with gathers():
+            act32()
+
+    t = interleaved({"act32": act32, "full32": full32, "loop32": loop32, "gathers32": gathers32}, max(3, repeats // 2))
     lat32, whole32, loop = t["act32"], t["full32"], t["loop32"]
     return {
         "preset": preset_name,
@@ -360,6 +366,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "decision_ms_batch32": round(lat32 * 1e3, 2),
         "decision_ms_32_single_calls": round(loop * 1e3, 2),
         "decision_ratio_32_single_over_batched": round(loop / lat32, 3),
+        "decision_ms_batch32_gathers": round(t["gathers32"] * 1e3, 2),
+        "decision_batch32_speedup_over_gathers": round(t["gathers32"] / lat32, 3),
     }
 
 

@@ -56,14 +56,14 @@ def test_the_training_step_gives_the_reference_implementations_loss_and_gradient
 
 
 def test_the_reference_moves_tokens_as_take_rows_does():
-    """`take_rows` gives torch.gather's values and gradients, at batch 1 and above."""
+    """`take_rows` gives torch.gather's values and gradients, with gather and with index_select."""
     from maskdp_zoo.models.layers import take_rows
 
     model_speed = load_benchmark("model_speed")
-    for B in (1, 5):
-        x = torch.randn(B, 12, 8, requires_grad=True)
-        index = torch.stack([torch.randperm(12)[:7] for _ in range(B)])
-        g = torch.randn(B, 7, 8)
+    for B, L, M in ((1, 12, 7), (5, 64, 40)):  # below and above GATHER_ROWS moved rows
+        x = torch.randn(B, L, 8, requires_grad=True)
+        index = torch.stack([torch.randperm(L)[:M] for _ in range(B)])
+        g = torch.randn(B, M, 8)
         fast, slow = take_rows(x, index), model_speed.gather_rows(x, index)
         assert torch.equal(fast, slow)
         assert torch.equal(*(torch.autograd.grad(y, x, g)[0] for y in (fast, slow)))

@@ -127,13 +127,20 @@ def init_weights(module: nn.Module) -> None:
             nn.init.zeros_(m.bias)
 
 
+GATHER_ROWS = 128
+"""Below this many moved rows, torch.gather costs less than one index_select over the
+flattened tokens (its fewer calls); from it on, index_select is several times faster on the
+CPU, forward and backward (`python benchmarks/token_moves.py`)."""
+
+
 def take_rows(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
     """x [B, L, W], index [B, M] (token numbers of each row) -> [B, M, W]: row b's tokens
-    index[b]. The values (and gradients) of `torch.gather(x, 1, index[..., None].expand(-1, -1, W))`,
-    as one `index_select` over the flattened tokens, which is several times faster on the CPU,
-    forward and backward (`python benchmarks/model_speed.py` times the model built on it)."""
+    index[b], with the values and gradients of `torch.gather(x, 1, index[..., None].expand(-1, -1, W))`.
+    From `GATHER_ROWS` moved rows on, one index_select over the flattened tokens does it."""
     B, L, W = x.shape
-    flat = index.reshape(-1) if B == 1 else (index + L * torch.arange(B, device=index.device)[:, None]).reshape(-1)
+    if index.numel() < GATHER_ROWS:
+        return torch.gather(x, 1, index[..., None].expand(-1, -1, W))
+    flat = (index + L * torch.arange(B, device=index.device)[:, None]).reshape(-1)
     return x.reshape(B * L, W).index_select(0, flat).view(B, index.shape[1], W)
 
 

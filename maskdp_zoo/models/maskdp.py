@@ -19,6 +19,7 @@ from torch import nn
 
 from maskdp_zoo.models.configs import MaskDPConfig
 from maskdp_zoo.models.layers import (
+    GATHER_ROWS,
     Transformer,
     head,
     init_weights,
@@ -126,10 +127,14 @@ class MaskDPModel(nn.Module):
         """The decoder's input tokens [B, L, W]: the encoded tokens in place among mask tokens,
         projected, with positions; and its attention mask (None: every token exists)."""
         (B, L), (K, W) = visible.shape, latent.shape[1:]
-        # each token's row in one table of every encoded token and, last, the mask token
-        rank = (visible.cumsum(1) - 1).clamp(min=0) + K * torch.arange(B, device=visible.device)[:, None]
-        table = torch.cat([latent.reshape(B * K, W), self.mask_token.to(latent.dtype).view(1, W)])
-        full = table.index_select(0, torch.where(visible, rank, B * K).reshape(-1)).view(B, L, W)
+        rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
+        mask = self.mask_token.to(latent.dtype)
+        if B * L < GATHER_ROWS:  # few tokens: gathering and then placing the mask token costs less
+            full = torch.where(visible[..., None], take_rows(latent, rank), mask.expand(B, L, -1))
+        else:  # each token's row in one table of every encoded token and, last, the mask token
+            table = torch.cat([latent.reshape(B * K, W), mask.view(1, W)])
+            rank = rank + K * torch.arange(B, device=visible.device)[:, None]
+            full = table.index_select(0, torch.where(visible, rank, B * K).reshape(-1)).view(B, L, W)
         s_tok, a_tok = split(full)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
         x = x + self.positions(L, None if valid is None else valid.sum(1))
