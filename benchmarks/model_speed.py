@@ -72,30 +72,24 @@ def gather_rows(x, index):
     return torch.gather(x, 1, index[..., None].expand(-1, -1, x.shape[-1]))
 
 
-def gather_decoder_input(self, latent, visible, valid=None):
-    """`MaskDPModel._decoder_input` as it was written before: the encoded tokens gathered to
-    every position, then the mask token put in place of the hidden ones (torch.where)."""
+def gather_placed(self, latent, visible):
+    """`MaskDPModel._placed` as it was written before: the encoded tokens gathered to every
+    position, then the mask token put in place of the hidden ones (torch.where)."""
     B, L = visible.shape
-    rank = (visible.cumsum(1) - 1).clamp(min=0)
-    placed = gather_rows(latent, rank)
-    full = torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
-    s_tok, a_tok = layers.split(full)
-    x = layers.interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
-    x = x + self.positions(L, None if valid is None else valid.sum(1))
-    attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
-    return x, attn
+    placed = gather_rows(latent, (visible.cumsum(1) - 1).clamp(min=0))
+    return torch.where(visible[..., None], placed, self.mask_token.to(latent.dtype).expand(B, L, -1))
 
 
 @contextlib.contextmanager
 def gathers():
     """Within it the model moves its tokens as the reference implementation did."""
-    saved = layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._decoder_input
+    saved = layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._placed
     layers.take_rows = maskdp_model.take_rows = gather_rows
-    maskdp_model.MaskDPModel._decoder_input = gather_decoder_input
+    maskdp_model.MaskDPModel._placed = gather_placed
     try:
         yield
     finally:
-        layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._decoder_input = saved
+        layers.take_rows, maskdp_model.take_rows, maskdp_model.MaskDPModel._placed = saved
 
 
 def interleaved(paths: dict, repeats: int) -> dict:

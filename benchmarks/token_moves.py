@@ -1,6 +1,7 @@
-"""How MaskDP moves its tokens: `take_rows` (one index_select over the flattened tokens) and
-the decoder-input table against the torch.gather / torch.where code they replaced (kept in
-`model_speed.py` as the reference), at the shapes acting and pretraining use.
+"""How MaskDP moves its tokens: `take_rows` (one index_select over the flattened tokens from
+`GATHER_ROWS` rows on) and the decoder input's placement (`MaskDPModel._placed`) against the
+torch.gather / torch.where code they replaced (kept in `model_speed.py` as the reference),
+at the shapes acting and pretraining use.
 
     python benchmarks/token_moves.py [--threads 1]
 
@@ -15,7 +16,7 @@ import json
 import timeit
 
 import torch
-from model_speed import gather_decoder_input, gather_rows  # the reference code, beside this file
+from model_speed import gather_placed, gather_rows  # the reference code, beside this file
 
 from maskdp_zoo import MaskDP, preset
 from maskdp_zoo.models.layers import take_rows
@@ -43,10 +44,7 @@ def main():
         latent = torch.randn(B, M, W, requires_grad=True)
         paths = {
             "select": (lambda: take_rows(tokens, rows), lambda: gather_rows(tokens, rows)),
-            "decoder_input": (
-                lambda: model._decoder_input(latent, visible)[0],
-                lambda: gather_decoder_input(model, latent, visible)[0],
-            ),
+            "placement": (lambda: model._placed(latent, visible), lambda: gather_placed(model, latent, visible)),
         }
         out = {"B": B, "L": L, "M": M}
         for name, (new, old) in paths.items():

@@ -126,20 +126,27 @@ class MaskDPModel(nn.Module):
     def _decoder_input(self, latent, visible, valid=None) -> tuple[torch.Tensor, torch.Tensor | None]:
         """The decoder's input tokens [B, L, W]: the encoded tokens in place among mask tokens,
         projected, with positions; and its attention mask (None: every token exists)."""
-        (B, L), (K, W) = visible.shape, latent.shape[1:]
-        rank = (visible.cumsum(1) - 1).clamp(min=0)  # each visible token's row in `latent`
-        mask = self.mask_token.to(latent.dtype)
-        if B * L < GATHER_ROWS:  # few tokens: gathering and then placing the mask token costs less
-            full = torch.where(visible[..., None], take_rows(latent, rank), mask.expand(B, L, -1))
-        else:  # each token's row in one table of every encoded token and, last, the mask token
-            table = torch.cat([latent.reshape(B * K, W), mask.view(1, W)])
-            rank = rank + K * torch.arange(B, device=visible.device)[:, None]
-            full = table.index_select(0, torch.where(visible, rank, B * K).reshape(-1)).view(B, L, W)
+        L = visible.shape[1]
+        full = self._placed(latent, visible)
         s_tok, a_tok = split(full)
         x = interleave(self.decoder_state_proj(s_tok), self.decoder_action_proj(a_tok))
         x = x + self.positions(L, None if valid is None else valid.sum(1))
         attn = None if valid is None or bool(valid.all()) else valid[:, None, None, :]
         return x, attn
+
+    def _placed(self, latent: torch.Tensor, visible: torch.Tensor) -> torch.Tensor:
+        """latent [B, K, W], visible [B, L] -> [B, L, W]: each visible token's encoding at its
+        place, the mask token elsewhere. From `GATHER_ROWS` tokens on, one `take_rows` from a
+        table of every encoded token and, last, the mask token (its backward is an index_add,
+        not torch.where's); below that, gathering and then placing the mask token costs less
+        (`python benchmarks/token_moves.py`)."""
+        (B, L), (K, W) = visible.shape, latent.shape[1:]
+        mask = self.mask_token.to(latent.dtype)
+        if B * L < GATHER_ROWS:
+            return torch.where(visible[..., None], take_rows(latent, (visible.cumsum(1) - 1).clamp(min=0)), mask)
+        table = torch.cat([latent.reshape(B * K, W), mask.view(1, W)])
+        rank = (visible.cumsum(1) - 1) + K * torch.arange(B, device=visible.device)[:, None]
+        return take_rows(table[None], torch.where(visible, rank, B * K).view(1, B * L)).view(B, L, W)
 
     def forward(self, states, actions, visible, valid=None, read_actions=None):
         lengths = None if valid is None else valid.sum(1)
