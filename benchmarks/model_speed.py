@@ -21,11 +21,13 @@ Per preset:
   the rate of those products themselves (their FLOPs over their time) against the same
   plain matmuls;
 - closed-loop decision latency of `act()` at batch 1 against the bare model forward it runs
-  on the same query, which decodes only the next action's token in the decoder's last block
-  (ratio act / forward; the full inpainting is timed beside it), and the latency of one
-  batch-32 call against 32 single-env calls (ratio 32 single / batched), with the batch-32
-  call that decodes every token (open loop's first plan) beside it, and the batch-32 call
-  with the tokens moved as the reference moves them (`gathers`).
+  on the same query, in the same inference mode, which decodes only the next action's token
+  in the decoder's last block (ratio act / forward; the full inpainting is timed beside it,
+  and so is the same call under no_grad, as acting ran it before inference mode, at batch 1
+  and at batch 32),
+  and the latency of one batch-32 call against 32 single-env calls (ratio 32 single /
+  batched), with the batch-32 call that decodes every token (open loop's first plan) beside
+  it, and the batch-32 call with the tokens moved as the reference moves them (`gathers`).
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -44,6 +46,7 @@ import maskdp_zoo.models.layers as layers
 import maskdp_zoo.models.maskdp as maskdp_model
 from maskdp_zoo import MaskDP, preset
 from maskdp_zoo.models.configs import TrainConfig
+from maskdp_zoo.policies.queries import pack_queries
 from maskdp_zoo.training.fit import make_optimizer
 
 
@@ -306,12 +309,12 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
 
     first = torch.tensor([q.first])
 
-    def forward1():  # the model call closed-loop act makes: the next action's token only (one
-        with torch.no_grad():  # unpadded query, so no length mask)
+    def forward1():  # the model call closed-loop act makes, in the inference mode act runs in:
+        with torch.inference_mode():  # the next action's token only (one unpadded query, so no length mask)
             policy.model.inpaint(*tensors, None, read_actions=first)
 
     def full1():  # the whole inpainting
-        with torch.no_grad():
+        with torch.inference_mode():
             policy.model.inpaint(*tensors, None)
 
     def full32():  # a batch-32 call decoding every token (open loop's first plan)
@@ -319,8 +322,25 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         with policy_mode(policy, "open-loop"):
             policy.act(many, kind="goal")
 
-    t = interleaved({"act1": act1, "forward1": forward1, "full1": full1}, 10 * repeats)
-    lat1, fwd1, whole1 = t["act1"], t["forward1"], t["full1"]
+    def forward1_no_grad():  # the same call under no_grad, as act ran it before inference mode
+        with torch.no_grad():
+            policy.model.inpaint(*tensors, None, read_actions=first)
+
+    queries = [policy._query("goal", many, i, policy._memory_of(i, None)) for i in range(32)]
+    policy.reset()
+    *arrays, lengths = pack_queries(queries, D, cfg.action_dim)
+    packed = [torch.from_numpy(x) for x in arrays] + [None if lengths is None else torch.from_numpy(lengths)]
+    firsts = torch.tensor([q.first for q in queries])
+
+    def forward32(mode):  # the batch-32 act's model call, in inference mode or under no_grad
+        with mode():
+            policy.model.inpaint(*packed, read_actions=firsts)
+
+    paths = {"act1": act1, "forward1": forward1, "full1": full1, "forward1_no_grad": forward1_no_grad}
+    t = interleaved(paths, 10 * repeats)
+    lat1, fwd1, whole1, t1_no_grad = t["act1"], t["forward1"], t["full1"], t["forward1_no_grad"]
+    in_modes = {"inference": lambda: forward32(torch.inference_mode), "no_grad": lambda: forward32(torch.no_grad)}
+    modes = interleaved(in_modes, 10 * repeats)
 
     def gathers32():  # the same batch-32 call with the tokens moved as the reference moved them
         with gathers():
@@ -356,6 +376,9 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "decision_ratio_act_over_forward": round(lat1 / fwd1, 3),
         "full_inpainting_ms_batch1": round(whole1 * 1e3, 2),
         "next_action_forward_speedup_over_full_batch1": round(whole1 / fwd1, 3),
+        "bare_forward_ms_batch1_no_grad": round(t1_no_grad * 1e3, 2),
+        "inference_mode_speedup_batch1": round(t1_no_grad / fwd1, 3),
+        "inference_mode_speedup_batch32_model_call": round(modes["no_grad"] / modes["inference"], 3),
         "decision_ms_batch32_full_decoding": round(whole32 * 1e3, 2),
         "decision_ms_batch32": round(lat32 * 1e3, 2),
         "decision_ms_32_single_calls": round(loop * 1e3, 2),

@@ -472,3 +472,37 @@ def test_the_masked_loss_decodes_only_the_masked_tokens_to_the_same_loss_and_gra
     torch.testing.assert_close(
         model.training_loss(s, a, uneven)[0], model.forward_loss(s, a, *model(s, a, uneven), uneven)[0]
     )
+
+
+def test_acting_runs_in_inference_mode_with_the_bits_of_no_grad_and_leaves_training_intact(monkeypatch):
+    """`act` runs in torch's inference mode (less bookkeeping per op than no_grad): its action
+    is the no_grad model call's, bit for bit, and the policy trains afterwards as before."""
+    policy = tiny(MaskDP)
+    modes, inpaint = [], policy.model.inpaint
+    monkeypatch.setattr(
+        policy.model, "inpaint", lambda *a, **k: modes.append(torch.is_inference_mode_enabled()) or inpaint(*a, **k)
+    )
+    rng = np.random.default_rng(0)
+    obs = {
+        "observation": rng.normal(size=24).astype(np.float32),
+        "desired_goal": rng.normal(size=24).astype(np.float32),
+        "achieved_goal": rng.normal(size=24).astype(np.float32),
+        "time_left": np.array([9.0], np.float32),
+    }
+    q = policy._query("goal", {k: v[None] for k, v in obs.items()}, 0, policy._memory_of(0, None))
+    policy.reset()
+    action = policy.act(obs, kind="goal")
+    with torch.no_grad():
+        s = policy.normalize(torch.from_numpy(q.states)[None])
+        masks = torch.from_numpy(q.state_mask)[None], torch.from_numpy(q.action_mask)[None]
+        _, want = policy.model.inpaint(s, torch.from_numpy(q.actions)[None], *masks, None, torch.tensor([q.first]))
+    assert np.array_equal(action, want[0].numpy()) and modes == [True, False]
+    T = policy.config.context
+    batch = {
+        "states": torch.randn(4, T, 24),
+        "actions": torch.rand(4, T, 6) * 2 - 1,
+        "visible": policy.model.random_masking(4, T, rng),
+    }
+    loss, _ = policy(batch)
+    loss.backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in policy.parameters() if p.requires_grad)

@@ -126,7 +126,7 @@ class ExpertActor:
     def reset(self) -> None:
         """The policy is memoryless; nothing to reset."""
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs) -> np.ndarray:
         """obs [obs_dim] -> action [action_dim], or [N, obs_dim] -> [N, action_dim] (float32, on the
         `ACTION_GRID`: the same bits on any CPU). A Dict observation acts on its "observation"."""

@@ -168,7 +168,7 @@ class TD3Agent:
         self._critic_params = list(self.critic.parameters())
 
     # -- acting
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Deterministic action for one observation [obs_dim] (float32 numpy)."""
         return self.actor(torch.from_numpy(np.asarray(obs, np.float32)).unsqueeze(0))[0].numpy()

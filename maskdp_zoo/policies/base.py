@@ -273,7 +273,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
                 + (f", or reload it ({p.dtype} rounded the weights)" if rounded else "")
             )
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, observation, kind: str | None = None) -> np.ndarray:
         """Action(s) for one observation [A] or a batch [N, A], float32 in [-1, 1]. `kind`
         ("goal", "multigoal", "prompt") names the env the observation comes from; without it,

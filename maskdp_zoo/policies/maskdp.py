@@ -62,7 +62,7 @@ class MaskDP(Policy):
         return self.model.training_loss(states, batch["actions"], batch["visible"])
 
     # ------------------------------------------------------------------ inpainting
-    @torch.no_grad()
+    @torch.inference_mode()
     def inpaint(self, states, actions, state_mask, action_mask, length=None):
         """Complete a trajectory. states [T, D] or [B, T, D] in the simulator's units, actions
         [.., T, A]; state_mask / action_mask [.., T] bool, True = known (unknown values are
@@ -92,7 +92,7 @@ class MaskDP(Policy):
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def _model_inpaint(self, states, actions, state_mask, action_mask, length, read_actions=None):
         """The model's inpainting on checked numpy inputs (states in the simulator's units)."""
         s = self.normalize(to_tensor(states))  # unknown entries: replaced by zeros in the model

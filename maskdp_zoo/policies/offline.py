@@ -264,7 +264,7 @@ class OfflineTD3(Policy):
                 self._windows.pop(int(i), None)
                 self._taken.pop(int(i), None)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, observation, kind: str | None = None) -> np.ndarray:
         """Action(s) for one flat task observation [D] or a batch [N, D], or for the Dict
         observation of a goal, multigoal or prompt env (its "observation" entry, [D] or [N, D])."""
@@ -311,7 +311,7 @@ class OfflineTD3(Policy):
                     f"episode_start must hold one bool per env ({len(obs)}); got {raw.dtype} of shape {raw.shape}"
                 )
             self.reset(np.flatnonzero(np.atleast_1d(raw).astype(bool)))
-        with torch.no_grad():
+        with torch.inference_mode():
             return self._act_checked(obs, batched), state
 
     def _check_flat(self, observation, kind: str | None = None) -> tuple[np.ndarray, bool]:
