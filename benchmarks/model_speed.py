@@ -24,10 +24,12 @@ Per preset:
   on the same query, in the same inference mode, which decodes only the next action's token
   in the decoder's last block (ratio act / forward; the full inpainting is timed beside it,
   and so is the same call under no_grad, as acting ran it before inference mode, at batch 1
-  and at batch 32),
-  and the latency of one batch-32 call against 32 single-env calls (ratio 32 single /
-  batched), with the batch-32 call that decodes every token (open loop's first plan) beside
-  it, and the batch-32 call with the tokens moved as the reference moves them (`gathers`).
+  and at batch 32), and the latency of one batch-32 call against 32 single-env calls (ratio
+  32 single / batched), with the batch-32 call that decodes every token (open loop's first
+  plan) beside it, and the batch-32 call with the tokens moved as the reference moves them
+  (`gathers`). Those batch-32 calls are each an episode's first decision; the same
+  comparison over whole 20-step goal episodes, the history growing as in an env, follows
+  (`whole_episodes`).
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -35,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import copy
 import json
 import math
 import time
@@ -275,6 +278,39 @@ def goal_obs(n, D, budget=20, seed=0):
     }
 
 
+def whole_episodes(policy, many: dict, repeats: int) -> dict:
+    """Batch-32 acting over whole goal episodes, from the first decision to the last, the goal
+    history growing step by step as in an env (the budget of `many`, 20 steps): one `act()`
+    on 32 envs per step against 32 single-env calls (one policy copy per env, so each keeps
+    its own episode). Per step."""
+    budget = int(many["time_left"][0, 0])
+    batched = copy.deepcopy(policy)
+    singles = [copy.deepcopy(policy) for _ in range(32)]
+
+    def at(k):
+        return {**many, "time_left": np.full((32, 1), budget - k, np.float32)}
+
+    def batch32():
+        batched.reset()
+        for k in range(budget):
+            batched.act(at(k), kind="goal")
+
+    def loop32():
+        for single in singles:
+            single.reset()
+        for k in range(budget):
+            obs = at(k)
+            for i, single in enumerate(singles):
+                single.act({key: v[i] for key, v in obs.items()}, kind="goal")
+
+    t = interleaved({"batch32": batch32, "loop32": loop32}, max(3, repeats // 4))
+    return {
+        "decision_ms_batch32_episode_step": round(t["batch32"] / budget * 1e3, 2),
+        "decision_ms_32_single_calls_episode_step": round(t["loop32"] / budget * 1e3, 2),
+        "decision_ratio_32_single_over_batched_episode": round(t["loop32"] / t["batch32"], 3),
+    }
+
+
 def measure(preset_name: str, batch: int, repeats: int) -> dict:
     torch.manual_seed(0)
     policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
@@ -385,6 +421,7 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
         "decision_ratio_32_single_over_batched": round(loop / lat32, 3),
         "decision_ms_batch32_gathers": round(t["gathers32"] * 1e3, 2),
         "decision_batch32_speedup_over_gathers": round(t["gathers32"] / lat32, 3),
+        **whole_episodes(policy, many, repeats),
     }
 
 
