@@ -341,41 +341,37 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
 
     q = policy._query("goal", {k: v for k, v in one.items()}, 0, policy._memory_of(0, None))
     policy.reset()
-    tensors = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)]
+    one_query = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)] + [None]
+    first = torch.tensor([q.first])  # one unpadded query, so no length mask
+    queries = [policy._query("goal", many, i, policy._memory_of(i, None)) for i in range(32)]
+    policy.reset()
+    *arrays, lengths = pack_queries(queries, D, cfg.action_dim)
+    batch_32 = [torch.from_numpy(x) for x in arrays] + [None if lengths is None else torch.from_numpy(lengths)]
+    firsts = torch.tensor([q.first for q in queries])
 
-    first = torch.tensor([q.first])
-
-    def forward1():  # the model call closed-loop act makes, in the inference mode act runs in:
-        with torch.inference_mode():  # the next action's token only (one unpadded query, so no length mask)
-            policy.model.inpaint(*tensors, None, read_actions=first)
-
-    def full1():  # the whole inpainting
-        with torch.inference_mode():
-            policy.model.inpaint(*tensors, None)
+    def model_call(inputs, read, mode=torch.inference_mode):
+        """The model call act makes (`read`: the next action's token only; None: the whole
+        inpainting), in the inference mode act runs in, or under `mode`."""
+        with mode():
+            policy.model.inpaint(*inputs, read_actions=read)
 
     def full32():  # a batch-32 call decoding every token (open loop's first plan)
         policy.reset()
         with policy_mode(policy, "open-loop"):
             policy.act(many, kind="goal")
 
-    def forward1_no_grad():  # the same call under no_grad, as act ran it before inference mode
-        with torch.no_grad():
-            policy.model.inpaint(*tensors, None, read_actions=first)
-
-    queries = [policy._query("goal", many, i, policy._memory_of(i, None)) for i in range(32)]
-    policy.reset()
-    *arrays, lengths = pack_queries(queries, D, cfg.action_dim)
-    packed = [torch.from_numpy(x) for x in arrays] + [None if lengths is None else torch.from_numpy(lengths)]
-    firsts = torch.tensor([q.first for q in queries])
-
-    def forward32(mode):  # the batch-32 act's model call, in inference mode or under no_grad
-        with mode():
-            policy.model.inpaint(*packed, read_actions=firsts)
-
-    paths = {"act1": act1, "forward1": forward1, "full1": full1, "forward1_no_grad": forward1_no_grad}
+    paths = {
+        "act1": act1,
+        "forward1": lambda: model_call(one_query, first),
+        "full1": lambda: model_call(one_query, None),
+        "forward1_no_grad": lambda: model_call(one_query, first, torch.no_grad),  # as act ran before inference mode
+    }
     t = interleaved(paths, 10 * repeats)
     lat1, fwd1, whole1, t1_no_grad = t["act1"], t["forward1"], t["full1"], t["forward1_no_grad"]
-    in_modes = {"inference": lambda: forward32(torch.inference_mode), "no_grad": lambda: forward32(torch.no_grad)}
+    in_modes = {
+        "inference": lambda: model_call(batch_32, firsts),
+        "no_grad": lambda: model_call(batch_32, firsts, torch.no_grad),
+    }
     modes = interleaved(in_modes, 10 * repeats)
 
     def gathers32():  # the same batch-32 call with the tokens moved as the reference moved them
