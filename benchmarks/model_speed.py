@@ -29,7 +29,8 @@ Per preset:
   plan) beside it, and the batch-32 call with the tokens moved as the reference moves them
   (`gathers`). Those batch-32 calls are each an episode's first decision; the same
   comparison over whole 20-step goal episodes, the history growing as in an env, follows
-  (`whole_episodes`).
+  (`whole_episodes`), with the batched episode's model calls timed alone (act over them)
+  and their FLOP/s as a fraction of same-width matmuls.
 Absolute times on shared machines are noise; read the ratios.
 """
 
@@ -278,11 +279,30 @@ def goal_obs(n, D, budget=20, seed=0):
     }
 
 
+def episode_model_calls(policy, play) -> list:
+    """The inputs of every model call `play()` makes, in order (as `act` hands them over)."""
+    calls, inpaint = [], policy.model.inpaint
+
+    def record(*args, **kwargs):
+        calls.append((args, kwargs))
+        return inpaint(*args, **kwargs)
+
+    policy.model.inpaint = record
+    try:
+        play()
+    finally:
+        del policy.model.inpaint  # the class's method again
+    return calls
+
+
 def whole_episodes(policy, many: dict, repeats: int) -> dict:
     """Batch-32 acting over whole goal episodes, from the first decision to the last, the goal
     history growing step by step as in an env (the budget of `many`, 20 steps): one `act()`
     on 32 envs per step against 32 single-env calls (one policy copy per env, so each keeps
-    its own episode). Per step."""
+    its own episode). Per step. Beside them, the batched episode's model calls alone, on the
+    inputs act gave them, and plain matmuls of the model's width doing the FLOPs of those
+    calls: what act adds to the model, and how near the model's own kernels run to the
+    machine's matmul rate."""
     budget = int(many["time_left"][0, 0])
     batched = copy.deepcopy(policy)
     singles = [copy.deepcopy(policy) for _ in range(32)]
@@ -295,6 +315,18 @@ def whole_episodes(policy, many: dict, repeats: int) -> dict:
         for k in range(budget):
             batched.act(at(k), kind="goal")
 
+    calls = episode_model_calls(batched, batch32)
+
+    def model_calls():
+        with torch.inference_mode():
+            for args, kwargs in calls:
+                batched.model.inpaint(*args, **kwargs)
+
+    with flop_counter() as counter:
+        model_calls()
+    flops = float(counter.get_total_flops())
+    matmuls = same_width_matmuls(policy.config.width, 32 * 2 * policy.config.context, flops)
+
     def loop32():
         for single in singles:
             single.reset()
@@ -303,11 +335,18 @@ def whole_episodes(policy, many: dict, repeats: int) -> dict:
             for i, single in enumerate(singles):
                 single.act({key: v[i] for key, v in obs.items()}, kind="goal")
 
-    t = interleaved({"batch32": batch32, "loop32": loop32}, max(3, repeats // 4))
+    paths = {"batch32": batch32, "loop32": loop32, "model_calls": model_calls, "matmuls": matmuls}
+    t = interleaved(paths, max(3, repeats // 4))
     return {
         "decision_ms_batch32_episode_step": round(t["batch32"] / budget * 1e3, 2),
         "decision_ms_32_single_calls_episode_step": round(t["loop32"] / budget * 1e3, 2),
         "decision_ratio_32_single_over_batched_episode": round(t["loop32"] / t["batch32"], 3),
+        "decision_ratio_batch32_episode_act_over_model_calls": round(t["batch32"] / t["model_calls"], 3),
+        "decision_ratio_32_single_over_batched_episode_model_calls_alone": round(t["loop32"] / t["model_calls"], 3),
+        "batch32_episode_model_gflop_per_step": round(flops / budget / 1e9, 4),
+        "batch32_episode_model_fraction_of_matmul_rate": round(
+            flops / t["model_calls"] / (matmuls.flops / t["matmuls"]), 3
+        ),
     }
 
 
@@ -345,7 +384,7 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     first = torch.tensor([q.first])  # one unpadded query, so no length mask
     queries = [policy._query("goal", many, i, policy._memory_of(i, None)) for i in range(32)]
     policy.reset()
-    *arrays, lengths = pack_queries(queries, D, cfg.action_dim)
+    *arrays, lengths = pack_queries(queries, D, cfg.action_dim).inputs()
     batch_32 = [torch.from_numpy(x) for x in arrays] + [None if lengths is None else torch.from_numpy(lengths)]
     firsts = torch.tensor([q.first for q in queries])
 

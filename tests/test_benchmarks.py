@@ -67,3 +67,29 @@ def test_the_reference_moves_tokens_as_take_rows_does():
         fast, slow = take_rows(x, index), model_speed.gather_rows(x, index)
         assert torch.equal(fast, slow)
         assert torch.equal(*(torch.autograd.grad(y, x, g)[0] for y in (fast, slow)))
+
+
+def test_the_episode_replay_makes_the_model_calls_act_made():
+    """`whole_episodes` times a batched episode's model calls alone, replayed from what act
+    handed the model: one call per step, the same actions when replayed, and the model's own
+    method back in place afterwards."""
+    import numpy as np
+
+    from maskdp_zoo import MaskDP, preset
+
+    model_speed = load_benchmark("model_speed")
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker")).eval()
+    many = model_speed.goal_obs(4, 24, budget=5)
+    acted = []
+
+    def play():
+        policy.reset()
+        for k in range(5):
+            acted.append(policy.act({**many, "time_left": np.full((4, 1), 5 - k, np.float32)}, kind="goal"))
+
+    calls = model_speed.episode_model_calls(policy, play)
+    assert len(calls) == 5 and "inpaint" not in policy.model.__dict__
+    with torch.inference_mode():
+        replayed = [policy.model.inpaint(*args, **kwargs)[1].numpy() for args, kwargs in calls]
+    assert all(np.array_equal(a, r) for a, r in zip(acted, replayed))

@@ -306,6 +306,17 @@ def test_bad_goal_observations_are_clear_errors(goal_obs, edit, message):
     assert np.isfinite(policy.act(goal_obs[0])).all()
 
 
+def test_keys_the_env_kind_does_not_read_are_left_alone(goal_obs):
+    """Acting converts and checks the keys its env kind reads; what else the dict holds (an
+    achieved_goal a wrapper broke, a caller's own entries) neither changes the action nor is refused."""
+    policy = MaskDP.from_pretrained("maskdp-walker")
+    obs = dict(goal_obs[0])
+    want = policy.act(obs)
+    policy.reset()
+    extra = {**obs, "achieved_goal": np.full(24, np.nan, np.float32), "note": "from my wrapper"}
+    assert np.array_equal(policy.act(extra), want)
+
+
 def test_the_state_bound_follows_the_statistics_when_they_change(goal_obs):
     """The bound acting checks against is cached; new statistics (set_normalization, a
     loaded state dict) must move it."""

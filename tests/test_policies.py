@@ -13,7 +13,7 @@ from safetensors.torch import load_file, save_file
 
 import maskdp_zoo
 from maskdp_zoo import GPT, GoalGPT, GoalMLP, MaskDP, preset
-from maskdp_zoo.policies.queries import goal_query, history_room, pack_queries, prompt_query
+from maskdp_zoo.policies.queries import goal_batch, goal_query, history_room, pack_queries, prompt_query
 
 WALKER = dict(obs_dim=24, action_dim=6, domain="walker")
 
@@ -439,11 +439,43 @@ def test_queries_of_mixed_lengths_batch_as_if_run_alone(suite_paths):
         np.testing.assert_allclose(plan, policy._inpaint_queries([q])[0], rtol=0, atol=1e-6)
         assert len(plan) == len(q)
     # equal lengths batch without a padding mask; the next-action path agrees with each alone
-    assert pack_queries(queries[2:4], 24, policy.config.action_dim)[-1] is None
-    assert pack_queries(queries, 24, policy.config.action_dim)[-1].tolist() == [len(q) for q in queries]
+    assert pack_queries(queries[2:4], 24, policy.config.action_dim).lengths is None
+    assert pack_queries(queries, 24, policy.config.action_dim).lengths.tolist() == [len(q) for q in queries]
     for batch in (queries[2:4], queries):
         for q, action in zip(batch, policy._inpaint_queries(batch, first_only=True)):
             np.testing.assert_allclose(action, policy._inpaint_queries([q], first_only=True)[0], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("long_queries", ["interpolate", "window"])
+@pytest.mark.parametrize("query_window", ["plan", "context"])
+def test_a_goal_batch_is_the_goal_queries_packed(long_queries, query_window):
+    """`goal_batch` writes N goal queries straight into one batch: the arrays, lengths, first
+    and end steps that packing the N `goal_query`s gives, over mixed histories (none, short,
+    long), goal counts and deadlines past the context."""
+    rng = np.random.default_rng(0)
+    D, A, context = 5, 2, 12
+    envs = []
+    for h, deadlines in [(0, [3]), (2, [4, 9]), (0, [30]), (5, [1, 2, 15]), (3, [6])]:
+        shown = (list(rng.normal(size=(h, D)).astype(np.float32)), list(rng.uniform(-1, 1, (h, A)).astype(np.float32)))
+        envs.append((rng.normal(size=D).astype(np.float32), rng.normal(size=(len(deadlines), D)), deadlines, shown))
+    fields = dict(action_dim=A, slack=1, context=context, long_queries=long_queries, query_window=query_window)
+    queries = [goal_query(s, g, tl, history=tuple(zip(*shown)), **fields) for s, g, tl, shown in envs]
+    states, goals, deadlines, shown = zip(*envs)
+    for rows in ([0, 1, 2, 3, 4], [0, 4], [1, 3]):
+        want = pack_queries([queries[r] for r in rows], D, A)
+        got = goal_batch(
+            np.stack([states[r] for r in rows]),
+            [goals[r] for r in rows],
+            [deadlines[r] for r in rows],
+            [shown[r] for r in rows],
+            **fields,
+        )
+        for a, b in zip(got.inputs()[:4], want.inputs()[:4]):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        assert (got.lengths is None) == (want.lengths is None)
+        if want.lengths is not None:
+            assert got.lengths.tolist() == want.lengths.tolist()
+        assert got.first.tolist() == want.first.tolist() and got.end.tolist() == want.end.tolist()
 
 
 @pytest.mark.parametrize("decoder_depth", [1, 2])
@@ -475,9 +507,14 @@ def test_the_masked_loss_decodes_only_the_masked_tokens_to_the_same_loss_and_gra
 
 
 def test_acting_runs_in_inference_mode_with_the_bits_of_no_grad_and_leaves_training_intact(monkeypatch):
-    """`act` runs in torch's inference mode (less bookkeeping per op than no_grad): its action
-    is the no_grad model call's, bit for bit, and the policy trains afterwards as before."""
+    """`act` runs in torch's inference mode (less bookkeeping per op than no_grad), with the
+    states standardised in numpy: its action is the no_grad model call's on torch-standardised
+    states, bit for bit, and the policy trains afterwards as before."""
+    from maskdp_zoo.data.dataset import Stats
+
     policy = tiny(MaskDP)
+    stats = np.random.default_rng(1).normal(size=(2, 24)).astype(np.float32)
+    policy.set_normalization(Stats(mean=stats[0], std=np.exp(stats[1])))
     modes, inpaint = [], policy.model.inpaint
     monkeypatch.setattr(
         policy.model, "inpaint", lambda *a, **k: modes.append(torch.is_inference_mode_enabled()) or inpaint(*a, **k)
@@ -497,6 +534,7 @@ def test_acting_runs_in_inference_mode_with_the_bits_of_no_grad_and_leaves_train
         masks = torch.from_numpy(q.state_mask)[None], torch.from_numpy(q.action_mask)[None]
         _, want = policy.model.inpaint(s, torch.from_numpy(q.actions)[None], *masks, None, torch.tensor([q.first]))
     assert np.array_equal(action, want[0].numpy()) and modes == [True, False]
+    assert torch.equal(policy.normalized(q.states), policy.normalize(torch.from_numpy(q.states)))
     T = policy.config.context
     batch = {
         "states": torch.randn(4, T, 24),

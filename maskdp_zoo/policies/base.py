@@ -123,7 +123,9 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         Every key the policy reads is checked (see `OBS_SCHEMA`): present, numeric, the right
         shape for this checkpoint, one batch size across keys, finite, `time_left >= 0`, prompt
         actions inside [-1, 1], and states within `MAX_STD` standard deviations of the training
-        data (beyond that the network's float32 arithmetic overflows)."""
+        data (beyond that the network's float32 arithmetic overflows). Keys the kind does not
+        read (a goal env's `achieved_goal`, a wrapper's own entries) are left out of the batch
+        dict, unchecked."""
         if not isinstance(observation, dict):
             raise ValueError(
                 f"{type(self).__name__} acts on the Dict observations of the maskdp "
@@ -131,8 +133,12 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             )
         if "observation" not in observation:
             raise ValueError(f"observation dict lacks 'observation'; keys: {sorted(observation)}")
+        kind = self.kind_of(observation) if kind is None else self._check_kind(kind)
         obs = {}
-        for k, v in observation.items():
+        for k in ("observation", *OBS_SCHEMA[kind]):  # the keys this kind reads; others are ignored
+            if k not in observation:
+                raise ValueError(f"a {kind} observation needs {k!r}; got keys {sorted(observation)}")
+            v = observation[k]
             try:
                 obs[k] = np.asarray(v, dtype=np.float32)
             except (TypeError, ValueError) as err:
@@ -146,13 +152,10 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             )
         if not batched:
             obs = {k: v[None] for k, v in obs.items()}
-        kind = self.kind_of(obs) if kind is None else self._check_kind(kind)
         n = len(obs["observation"])
         sizes = {"D": D, "A": self.config.action_dim}
         fixed_by = {}  # K and C: any size, set by the first key that has them (named here)
         for key, trailing in OBS_SCHEMA[kind].items():
-            if key not in obs:
-                raise ValueError(f"a {kind} observation needs {key!r}; got keys {sorted(obs)}")
             v = obs[key]
             want = tuple(sizes.get(t, t) for t in trailing)
             if not (
@@ -172,7 +175,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             for i, t in enumerate(trailing):
                 if t in FREE_SIZES and t not in fixed_by:
                     sizes[t], fixed_by[t] = v.shape[1 + i], key
-        mean, limit = self._state_bound()
+        mean, _, limit = self._state_stats()
         for k, v in obs.items():  # one pass per key: |state - mean| <= limit is False on NaN too
             ok = (np.abs(v - mean) <= limit).all() if k in STATE_KEYS else np.isfinite(v).all()
             if not ok:
@@ -192,15 +195,21 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             f"data (largest |value| {np.abs(v).max():.3g}); this model is not defined there"
         )
 
-    def _state_bound(self) -> tuple[np.ndarray, np.ndarray]:
-        """The state statistics as numpy, (mean, MAX_STD * std), computed again only when the
-        buffers change (loading, `set_normalization`, a cast): acting checks every call against them."""
+    def _state_stats(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The state statistics as numpy, (mean, std, MAX_STD * std), computed again only when the
+        buffers change (loading, `set_normalization`, a cast): acting reads them every call."""
         key = tuple((t.data_ptr(), t._version, t.dtype) for t in (self.state_mean, self.state_std))
-        cached = self.__dict__.get("_bound")  # not a module attribute: kept out of state_dict
+        cached = self.__dict__.get("_stats")  # not a module attribute: kept out of state_dict
         if cached is None or cached[0] != key:
             mean, std = (t.detach().cpu().numpy().copy() for t in (self.state_mean, self.state_std))
-            cached = self.__dict__["_bound"] = (key, (mean, MAX_STD * std))
+            cached = self.__dict__["_stats"] = (key, (mean, std, MAX_STD * std))
         return cached[1]
+
+    def normalized(self, states: np.ndarray) -> torch.Tensor:
+        """`normalize` for acting: numpy states in, the standardised tensor out. The same float32
+        subtraction and division as `normalize`, so the same bits, in fewer and cheaper calls."""
+        mean, std, _ = self._state_stats()
+        return torch.from_numpy((np.asarray(states, np.float32) - mean) / std)
 
     def kind_of(self, obs: dict[str, np.ndarray]) -> str:
         """The env kind an observation comes from, where the caller does not say: the kind whose

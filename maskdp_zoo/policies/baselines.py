@@ -53,8 +53,7 @@ class GoalMLP(Policy):
         return loss, {"loss": loss.item()}
 
     def _act_batch(self, obs, kind):
-        state, goal = to_tensor(obs["observation"]), to_tensor(current_goals(self, obs, kind))
-        return self.model(self.normalize(state), self.normalize(goal)).numpy()
+        return self.model(self.normalized(obs["observation"]), self.normalized(current_goals(self, obs, kind))).numpy()
 
 
 class GoalGPT(Policy):
@@ -93,8 +92,8 @@ class GoalGPT(Policy):
         out = np.zeros((len(histories), self.config.action_dim), np.float32)
         for n in {len(h) for h in histories}:  # batch envs with equally long histories
             idx = [i for i, h in enumerate(histories) if len(h) == n]
-            states = self.normalize(to_tensor(np.stack([histories[i] for i in idx])))
-            goal = self.normalize(to_tensor(goals[idx]))
+            states = self.normalized(np.stack([histories[i] for i in idx]))
+            goal = self.normalized(goals[idx])
             out[idx] = self.model(states, goal)[:, -1].numpy()
         return out
 
@@ -137,7 +136,7 @@ class GPT(Policy):
         out = np.zeros((len(rows), A), np.float32)
         for n in {len(s) for s, _ in rows}:
             idx = [i for i, (s, _) in enumerate(rows) if len(s) == n]
-            states = self.normalize(to_tensor(np.stack([rows[i][0] for i in idx])))
+            states = self.normalized(np.stack([rows[i][0] for i in idx]))
             acts = to_tensor(np.stack([rows[i][1] for i in idx]))
             out[idx] = self.model(states, acts)[0][:, -1].numpy()
         for i in range(len(rows)):

@@ -24,7 +24,7 @@ from maskdp_zoo.models.configs import ACTING_FIELDS, MaskDPConfig
 from maskdp_zoo.models.maskdp import MaskDPModel
 from maskdp_zoo.policies.base import Policy, to_tensor
 from maskdp_zoo.policies.memory import EnvMemory
-from maskdp_zoo.policies.queries import Query, goal_query, history_room, pack_queries, prompt_query
+from maskdp_zoo.policies.queries import Batch, Query, goal_batch, goal_query, history_room, pack_queries, prompt_query
 
 
 class MaskDP(Policy):
@@ -92,52 +92,84 @@ class MaskDP(Policy):
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
 
-    @torch.inference_mode()
     def _model_inpaint(self, states, actions, state_mask, action_mask, length, read_actions=None):
-        """The model's inpainting on checked numpy inputs (states in the simulator's units)."""
-        s = self.normalize(to_tensor(states))  # unknown entries: replaced by zeros in the model
+        """The model's inpainting on checked numpy inputs (states in the simulator's units), in
+        the inference mode of its callers."""
+        s = self.normalized(states)  # unknown entries: replaced by zeros in the model
         lengths = None if length is None else torch.as_tensor(np.asarray(length), dtype=torch.long)
         read = None if read_actions is None else torch.as_tensor(np.asarray(read_actions), dtype=torch.long)
         return self.model.inpaint(
-            s, to_tensor(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths, read
+            s, torch.from_numpy(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths, read
         )
 
     def _inpaint_queries(self, queries: list[Query], first_only: bool = False) -> list[np.ndarray]:
         """Run many queries of different lengths in one padded batch; returns each query's
-        action plan [L, A]. Padding is kept out of attention, and a query longer than the
-        trained context gets the positional table interpolated to its own length, so each
-        result is what the query gives alone. With `first_only`, each query's action at its
-        step `first` alone, [A] (what closed loop executes): the decoder's last block then
-        computes that token only, the same action up to float rounding (`tests/test_policies.py`)."""
+        action plan [L, A] (see `_inpaint_batch`)."""
         if not queries:
             return []
-        S, Ac, sm, am, lengths = pack_queries(queries, self.config.obs_dim, self.config.action_dim)
-        rows = np.arange(len(queries))
+        return self._inpaint_batch(pack_queries(queries, self.config.obs_dim, self.config.action_dim), first_only)
+
+    def _inpaint_batch(self, batch: Batch, first_only: bool = False) -> list[np.ndarray]:
+        """Inpaint a batch of queries in one model call; returns each query's action plan
+        [length, A]. Padding is kept out of attention, and a query longer than the trained
+        context gets the positional table interpolated to its own length, so each result is
+        what the query gives alone. With `first_only`, each query's action at its step `first`
+        alone, [A] (what closed loop executes): the decoder's last block then computes that
+        token only, the same action up to float rounding (`tests/test_policies.py`)."""
+        rows, first = np.arange(len(batch.first)), batch.first
         if first_only:
-            first = np.array([q.first for q in queries], np.int64)
-            _, acts = self._model_inpaint(S, Ac, sm, am, lengths, read_actions=first)
-            acts = np.where(am[rows, first][:, None], Ac[rows, first], acts.numpy())
-            return list(acts)
-        _, acts = self.inpaint(S, Ac, sm, am, length=lengths)
-        return [acts[r, : len(q)] for r, q in zip(rows, queries)]
+            _, acts = self._model_inpaint(*batch.inputs(), read_actions=first)
+            known = batch.action_mask[rows, first]
+            return list(np.where(known[:, None], batch.actions[rows, first], acts.numpy()))
+        _, acts = self.inpaint(*batch.inputs()[:4], length=batch.lengths)
+        lengths = batch.lengths if batch.lengths is not None else np.full(len(rows), acts.shape[1])
+        return [acts[r, :n] for r, n in zip(rows, lengths)]
 
     # ------------------------------------------------------------------ acting
     def _query(self, kind: str, obs: dict, i: int, mem: EnvMemory) -> Query:
         """Env i's query now: what it shows (its observation) and what it remembers."""
-        acting, tl = self.config.acting, obs["time_left"][i]
         if kind == "prompt":
             if not mem.started:  # the episode begins with its prompt
                 mem.states, mem.actions = list(obs["prompt_observations"][i]), list(obs["prompt_actions"][i])
                 mem.started = True
-            return prompt_query(obs["observation"][i], mem.states, mem.actions, tl[0], context=self.config.context)
-        if kind == "multigoal":  # the pursued goal and every later one
-            k = self.pursued_goal(tl)
-            goals, tl, slack = obs["goals"][i][k:], tl[k:], acting.multigoal_slack
+            tl = obs["time_left"][i][0]
+            return prompt_query(obs["observation"][i], mem.states, mem.actions, tl, context=self.config.context)
+        goals, tl, (hs, ha) = self._goal_inputs(kind, obs, i, mem)
+        return self.goal_query(obs["observation"][i], goals, tl, self._slack(kind), tuple(zip(hs, ha)))
+
+    def _goal_inputs(self, kind: str, obs: dict, i: int, mem: EnvMemory) -> tuple:
+        """Env i's goal query inputs now: the goals ahead (for multi-goal, the pursued one and
+        every later one), their deadlines, and the last (states, actions) pairs it remembers."""
+        tl = obs["time_left"][i].tolist()  # Python floats: cheaper to place than numpy scalars
+        if kind == "multigoal":
+            k = self.pursued_goal(obs["time_left"][i])
+            goals, tl = obs["goals"][i][k:], tl[k:]
         else:
-            goals, slack = [obs["desired_goal"][i]], acting.goal_slack
-        n = min(acting.goal_history, history_room(self.config.context, tl))
-        history = tuple(zip(mem.states[-n:], mem.actions[-n:])) if n > 0 else ()
-        return self.goal_query(obs["observation"][i], goals, tl, slack, history)
+            goals = obs["desired_goal"][i][None]
+        n = min(self.config.acting.goal_history, history_room(self.config.context, tl))
+        return goals, tl, (mem.states[-n:], mem.actions[-n:]) if n > 0 else ((), ())
+
+    def _slack(self, kind: str) -> int:
+        return self.config.acting.multigoal_slack if kind == "multigoal" else self.config.acting.goal_slack
+
+    def _goal_batch(self, kind: str, obs: dict, envs: list[int], memories: list[EnvMemory]) -> Batch:
+        """The goal (or multi-goal) queries of the given envs now, as one batch."""
+        if len(envs) == 1:  # one query: built alone, packed without a copy
+            query = self._query(kind, obs, envs[0], memories[0])
+            return pack_queries([query], self.config.obs_dim, self.config.action_dim)
+        goals, deadlines, shown = zip(*(self._goal_inputs(kind, obs, i, mem) for i, mem in zip(envs, memories)))
+        acting = self.config.acting
+        return goal_batch(
+            obs["observation"][envs],
+            goals,
+            deadlines,
+            shown,
+            action_dim=self.config.action_dim,
+            slack=self._slack(kind),
+            context=self.config.context,
+            long_queries=acting.long_queries,
+            query_window=acting.query_window,
+        )
 
     def goal_query(self, state, goals, time_left, slack: int, history: tuple = ()) -> Query:
         """`queries.goal_query` with this policy's context and acting fields."""
@@ -155,23 +187,30 @@ class MaskDP(Policy):
         )
 
     def _act_batch(self, obs, kind):
-        N = len(obs["observation"])
+        N, closed, history = len(obs["observation"]), self.mode == "closed-loop", self.config.acting.goal_history
         memories = [self._memory_of(i, float(obs["time_left"][i].max())) for i in range(N)]
-        due = [i for i in range(N) if self.mode == "closed-loop" or not memories[i].plan]  # need a new plan
-        queries = [self._query(kind, obs, i, memories[i]) for i in due]
-        if self.mode == "closed-loop":  # only each query's next action is executed
-            for i, action in zip(due, self._inpaint_queries(queries, first_only=True)):
+        due = [i for i in range(N) if closed or not memories[i].plan]  # need a new plan
+        if not due:
+            batch = None
+        elif kind == "prompt":
+            batch = pack_queries(
+                [self._query(kind, obs, i, memories[i]) for i in due], self.config.obs_dim, self.config.action_dim
+            )
+        else:  # the goal queries are written straight into one batch
+            batch = self._goal_batch(kind, obs, due, [memories[i] for i in due])
+        if closed:  # only each query's next action is executed
+            for i, action in zip(due, self._inpaint_batch(batch, first_only=True)):
                 memories[i].plan = [action]
-        else:
-            for i, q, plan in zip(due, queries, self._inpaint_queries(queries)):
-                memories[i].plan = list(plan[q.first : max(q.end, q.first + 1)])
+        elif due:
+            for i, first, end, plan in zip(due, batch.first, batch.end, self._inpaint_batch(batch)):
+                memories[i].plan = list(plan[first : max(end, first + 1)])
         actions = np.zeros((N, self.config.action_dim), np.float32)
         for i, mem in enumerate(memories):
             actions[i] = mem.plan.pop(0)
-            if self.mode == "closed-loop":
+            if closed:
                 mem.plan = []
             if kind == "prompt":  # slide the prompt window over what was just done
                 mem.remember(obs["observation"][i], actions[i], keep=len(mem.states))
-            elif self.config.acting.goal_history > 0:  # what was just done, for later queries
-                mem.remember(obs["observation"][i], actions[i], keep=self.config.acting.goal_history)
+            elif history > 0:  # what was just done, for later queries
+                mem.remember(obs["observation"][i], actions[i], keep=history)
         return actions

@@ -331,7 +331,7 @@ class OfflineTD3(Policy):
                 f"{name} has shape {obs.shape}; this offline-td3 checkpoint "
                 f"({self.config.domain}-{self.config.task}) expects ({D},) or (N, {D})"
             )
-        mean, limit = self._state_bound()
+        mean, _, limit = self._state_stats()
         if (np.abs(obs - mean) > limit).any():
             raise ValueError(f"{name} is more than {MAX_STD:.0e} standard deviations from the training data")
         batched = obs.ndim == 2
