@@ -1,12 +1,15 @@
-"""Where the time goes: shares of a MaskDP training step, of a TD3 update and of the 16-env
-evaluation harness.
+"""Where the time goes: shares of a MaskDP training step, of batch-32 acting, of a TD3 update
+and of the 16-env evaluation harness.
 
-    python benchmarks/profile_shares.py [--steps 10] [--updates 100] [--entries 64]
+    python benchmarks/profile_shares.py [--steps 10] [--episodes 3] [--updates 100] [--entries 64]
 
 - MaskDP pretraining (walker dimensions, batch 64, `fit`'s step with its fused Adam), at the
   zoo's and the paper's size: torch's profiler over `--steps` steps; prints the share of self
   CPU time in matrix products, GELU (forward and backward), attention (forward and backward),
   copies, LayerNorm and the optimiser step.
+
+- Acting (zoo-size MaskDP, `--episodes` 20-step goal episodes on 32 envs, one `act()` per
+  step): the same shares of self CPU time, for the batch-32 calls.
 
 - TD3 (walker-walk, batch 256, 2x256 MLPs, one thread): torch's profiler over `--updates`
   updates; prints the share of self CPU time in matrix products (addmm, mm) and in the
@@ -85,6 +88,13 @@ def maskdp_training_shares(preset_name: str, steps: int) -> dict:
         for _ in range(steps):
             step()
     events = prof.key_averages()
+    optimizer = sum(e.cpu_time_total for e in events if e.key.startswith("Optimizer.step"))
+    return {**op_shares(prof), "optimizer_step_share": round(optimizer / sum(e.self_cpu_time_total for e in events), 3)}
+
+
+def op_shares(prof) -> dict:
+    """Shares of self CPU time in the model's kinds of work, from a torch profile."""
+    events = prof.key_averages()
     total = sum(e.self_cpu_time_total for e in events)
 
     def share(pred) -> float:
@@ -96,10 +106,31 @@ def maskdp_training_shares(preset_name: str, steps: int) -> dict:
         "attention_share": share(lambda k: "scaled_dot_product" in k),
         "copy_share": share(lambda k: k in {"aten::copy_", "aten::_to_copy"}),
         "layer_norm_share": share(lambda k: "layer_norm" in k),
-        "optimizer_step_share": round(
-            sum(e.cpu_time_total for e in events if e.key.startswith("Optimizer.step")) / total, 3
-        ),
     }
+
+
+def acting_shares(episodes: int) -> dict:
+    """Batch-32 closed-loop acting over whole 20-step goal episodes (zoo-size MaskDP, walker
+    dimensions, the history growing as in an env): where the torch ops' time goes."""
+    from torch.profiler import profile
+
+    from maskdp_zoo import MaskDP, preset
+
+    torch.manual_seed(0)
+    policy = MaskDP(preset("maskdp", "zoo", obs_dim=24, action_dim=6, domain="walker")).eval()
+    rng = np.random.default_rng(0)
+    obs = {k: rng.normal(size=(32, 24)).astype(np.float32) for k in ("observation", "desired_goal")}
+
+    def episode():
+        policy.reset()
+        for k in range(20):
+            policy.act({**obs, "time_left": np.full((32, 1), 20 - k, np.float32)}, kind="goal")
+
+    episode()
+    with profile() as prof:
+        for _ in range(episodes):
+            episode()
+    return op_shares(prof)
 
 
 def harness_shares(entries: int) -> dict:
@@ -130,6 +161,7 @@ def harness_shares(entries: int) -> dict:
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=10, help="MaskDP training steps profiled (3 at paper size)")
+    p.add_argument("--episodes", type=int, default=3, help="batch-32 goal episodes of acting profiled")
     p.add_argument("--updates", type=int, default=100)
     p.add_argument("--entries", type=int, default=64)
     p.add_argument("--threads", type=int, default=1)
@@ -137,6 +169,7 @@ def main():
     torch.set_num_threads(args.threads)
     for name, steps in (("zoo", args.steps), ("paper", max(1, min(3, args.steps)))):
         print(json.dumps({f"maskdp_training_{name}": maskdp_training_shares(name, steps)}), flush=True)
+    print(json.dumps({"acting_batch32_episodes": acting_shares(args.episodes)}), flush=True)
     print(json.dumps({"td3_update": td3_shares(args.updates)}), flush=True)
     print(json.dumps({"harness_16_envs": harness_shares(args.entries)}), flush=True)
 
