@@ -102,25 +102,25 @@ class MaskDP(Policy):
             s, torch.from_numpy(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths, read
         )
 
-    def _inpaint_queries(self, queries: list[Query], first_only: bool = False) -> list[np.ndarray]:
-        """Run many queries of different lengths in one padded batch; returns each query's
-        action plan [L, A] (see `_inpaint_batch`)."""
+    def _inpaint_queries(self, queries: list[Query], first_only: bool = False):
+        """Run many queries of different lengths in one padded batch; returns what
+        `_inpaint_batch` returns for them."""
         if not queries:
             return []
         return self._inpaint_batch(pack_queries(queries, self.config.obs_dim, self.config.action_dim), first_only)
 
-    def _inpaint_batch(self, batch: Batch, first_only: bool = False) -> list[np.ndarray]:
+    def _inpaint_batch(self, batch: Batch, first_only: bool = False):
         """Inpaint a batch of queries in one model call; returns each query's action plan
         [length, A]. Padding is kept out of attention, and a query longer than the trained
         context gets the positional table interpolated to its own length, so each result is
         what the query gives alone. With `first_only`, each query's action at its step `first`
-        alone, [A] (what closed loop executes): the decoder's last block then computes that
+        alone, [N, A] (what closed loop executes): the decoder's last block then computes that
         token only, the same action up to float rounding (`tests/test_policies.py`)."""
         rows, first = np.arange(len(batch.first)), batch.first
         if first_only:
             _, acts = self._model_inpaint(*batch.inputs(), read_actions=first)
             known = batch.action_mask[rows, first]
-            return list(np.where(known[:, None], batch.actions[rows, first], acts.numpy()))
+            return np.where(known[:, None], batch.actions[rows, first], acts.numpy())
         _, acts = self.inpaint(*batch.inputs()[:4], length=batch.lengths)
         lengths = batch.lengths if batch.lengths is not None else np.full(len(rows), acts.shape[1])
         return [acts[r, :n] for r, n in zip(rows, lengths)]
@@ -198,17 +198,14 @@ class MaskDP(Policy):
             )
         else:  # the goal queries are written straight into one batch
             batch = self._goal_batch(kind, obs, due, [memories[i] for i in due])
-        if closed:  # only each query's next action is executed
-            for i, action in zip(due, self._inpaint_batch(batch, first_only=True)):
-                memories[i].plan = [action]
-        elif due:
-            for i, first, end, plan in zip(due, batch.first, batch.end, self._inpaint_batch(batch)):
-                memories[i].plan = list(plan[first : max(end, first + 1)])
-        actions = np.zeros((N, self.config.action_dim), np.float32)
+        if closed:  # every env re-plans, and only each query's next action is executed
+            actions = self._inpaint_batch(batch, first_only=True).astype(np.float32)
+        else:
+            if due:
+                for i, first, end, plan in zip(due, batch.first, batch.end, self._inpaint_batch(batch)):
+                    memories[i].plan = list(plan[first : max(end, first + 1)])
+            actions = np.stack([mem.plan.pop(0) for mem in memories]).astype(np.float32)
         for i, mem in enumerate(memories):
-            actions[i] = mem.plan.pop(0)
-            if closed:
-                mem.plan = []
             if kind == "prompt":  # slide the prompt window over what was just done
                 mem.remember(obs["observation"][i], actions[i], keep=len(mem.states))
             elif history > 0:  # what was just done, for later queries
