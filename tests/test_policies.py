@@ -23,6 +23,11 @@ def tiny(cls, **fields):
     return cls(preset(cls.config_class().model_type, "tiny", **{**WALKER, **fields}))
 
 
+def inpaint_queries(policy, queries, first_only=False):
+    """The policy's inpainting of a list of queries, packed into one batch as acting packs them."""
+    return policy._inpaint_batch(pack_queries(queries, policy.config.obs_dim, policy.config.action_dim), first_only)
+
+
 def query_of(policy, state, goals, time_left, slack, history=()):
     """The policy's goal query: (query, current step, last goal's step)."""
     q = policy.goal_query(state, goals, time_left, slack, history)
@@ -108,8 +113,8 @@ def test_closed_loop_reads_only_the_next_action_and_gets_the_full_inpaintings(ki
             ref.reset()
         memories = [ref._memory_of(i, float(obs["time_left"][i].max())) for i in range(4)]
         queries = [ref._query(kind, obs, i, memories[i]) for i in range(4)]
-        fast = ref._inpaint_queries(queries, first_only=True)
-        full = [plan[q.first] for q, plan in zip(queries, ref._inpaint_queries(queries))]
+        fast = inpaint_queries(ref, queries, first_only=True)
+        full = [plan[q.first] for q, plan in zip(queries, inpaint_queries(ref, queries))]
         worst = max(worst, max(float(np.abs(a - b).max()) for a, b in zip(fast, full)))
         actions, _ = policy.predict(obs, None, episode_start=np.full(4, t == 0))
         np.testing.assert_array_equal(actions, np.stack(fast))  # what act executes
@@ -434,16 +439,16 @@ def test_queries_of_mixed_lengths_batch_as_if_run_alone(suite_paths):
     policy = tiny(MaskDP)  # context 16: the 40-step query below is interpolated
     rng = np.random.default_rng(0)
     queries = [policy.goal_query(rng.normal(size=24), [rng.normal(size=24)], [t], 0) for t in (5, 15, 40, 40, 23)]
-    together = policy._inpaint_queries(queries)
+    together = inpaint_queries(policy, queries)
     for q, plan in zip(queries, together):
-        np.testing.assert_allclose(plan, policy._inpaint_queries([q])[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(plan, inpaint_queries(policy, [q])[0], rtol=0, atol=1e-6)
         assert len(plan) == len(q)
     # equal lengths batch without a padding mask; the next-action path agrees with each alone
     assert pack_queries(queries[2:4], 24, policy.config.action_dim).lengths is None
     assert pack_queries(queries, 24, policy.config.action_dim).lengths.tolist() == [len(q) for q in queries]
     for batch in (queries[2:4], queries):
-        for q, action in zip(batch, policy._inpaint_queries(batch, first_only=True)):
-            np.testing.assert_allclose(action, policy._inpaint_queries([q], first_only=True)[0], rtol=0, atol=1e-6)
+        for q, action in zip(batch, inpaint_queries(policy, batch, first_only=True)):
+            np.testing.assert_allclose(action, inpaint_queries(policy, [q], first_only=True)[0], rtol=0, atol=1e-6)
 
 
 @pytest.mark.parametrize("long_queries", ["interpolate", "window"])

@@ -102,13 +102,6 @@ class MaskDP(Policy):
             s, torch.from_numpy(actions), torch.from_numpy(state_mask), torch.from_numpy(action_mask), lengths, read
         )
 
-    def _inpaint_queries(self, queries: list[Query], first_only: bool = False):
-        """Run many queries of different lengths in one padded batch; returns what
-        `_inpaint_batch` returns for them."""
-        if not queries:
-            return []
-        return self._inpaint_batch(pack_queries(queries, self.config.obs_dim, self.config.action_dim), first_only)
-
     def _inpaint_batch(self, batch: Batch, first_only: bool = False):
         """Inpaint a batch of queries in one model call; returns each query's action plan
         [length, A]. Padding is kept out of attention, and a query longer than the trained
@@ -199,12 +192,12 @@ class MaskDP(Policy):
         else:  # the goal queries are written straight into one batch
             batch = self._goal_batch(kind, obs, due, [memories[i] for i in due])
         if closed:  # every env re-plans, and only each query's next action is executed
-            actions = self._inpaint_batch(batch, first_only=True).astype(np.float32)
+            actions = self._inpaint_batch(batch, first_only=True)
         else:
             if due:
                 for i, first, end, plan in zip(due, batch.first, batch.end, self._inpaint_batch(batch)):
                     memories[i].plan = list(plan[first : max(end, first + 1)])
-            actions = np.stack([mem.plan.pop(0) for mem in memories]).astype(np.float32)
+            actions = np.stack([mem.plan.pop(0) for mem in memories])
         for i, mem in enumerate(memories):
             if kind == "prompt":  # slide the prompt window over what was just done
                 mem.remember(obs["observation"][i], actions[i], keep=len(mem.states))

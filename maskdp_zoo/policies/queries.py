@@ -201,12 +201,7 @@ def pack_queries(queries: list[Query], obs_dim: int, action_dim: int) -> Batch:
         return Batch(*stack, None, first, end)
     b = Batch.empty(N, L, obs_dim, action_dim, lengths)
     b.first, b.end = first, end
-    for r, q in enumerate(queries):
-        n = lengths[r]
-        b.states[r, :n], b.actions[r, :n], b.state_mask[r, :n], b.action_mask[r, :n] = (
-            q.states,
-            q.actions,
-            q.state_mask,
-            q.action_mask,
-        )
+    for r, q in enumerate(queries):  # each query at the start of its row, the padding after it
+        for into, rows in zip(b.inputs()[:4], (q.states, q.actions, q.state_mask, q.action_mask)):
+            into[r, : len(q)] = rows
     return b
