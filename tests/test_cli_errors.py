@@ -72,6 +72,7 @@ CASES = [
     ["benchmark", "--seeds", "x"],
     ["benchmark", "--seeds", "9"],
     ["benchmark", "--num-envs", "0"],
+    ["benchmark", "--jobs", "0"],
     ["benchmark", "--horizon", "-1"],
     ["benchmark", "--kind", "maze"],
     # demo

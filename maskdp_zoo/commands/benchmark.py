@@ -6,6 +6,7 @@ expert's return. Every method gets the same budget. Examples:
 
   maskdp-zoo benchmark                          # everything, 3 suite seeds
   maskdp-zoo benchmark --small                  # minutes: seed 0, 10 entries per suite, prompts at 60
+  maskdp-zoo benchmark --small --jobs 2         # the same results in about half the time on 2 cores
   maskdp-zoo benchmark --domain walker --kind goal
   maskdp-zoo benchmark --small --update-cards   # also write each model's results into its card
 """
@@ -39,6 +40,13 @@ def add_arguments(p):
         help="seed 0, 10 entries per suite, prompts at 60 steps only (overrides --seeds/--limit/--horizon)",
     )
     p.add_argument("--num-envs", type=positive_int, default=16)
+    p.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=1,
+        help="worker processes sharing the evaluations, each on --threads torch threads (default: 1; one per "
+        "core is fastest, and every number is the same whatever the count)",
+    )
     p.add_argument("--out", default="results", help="output directory (default: results)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument(
@@ -58,7 +66,9 @@ def run(args) -> int:
 
     check_writable_dir(args.out, "--out")
     seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)
-    bench = run_benchmark(args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs, horizons=horizons)
+    bench = run_benchmark(
+        args.domain, args.kind, seeds=seeds, limit=limit, num_envs=args.num_envs, horizons=horizons, jobs=args.jobs
+    )
     if not bench["results"]:
         print(
             f"no zoo models to benchmark (missing: {', '.join(bench['missing'])}); train them with "

@@ -15,6 +15,7 @@ from maskdp_envs.tasks import TASKS, ZOO_DOMAINS, task_spec
 from maskdp_zoo.evaluation import RandomPolicy, evaluate
 from maskdp_zoo.hub import bundled_names
 from maskdp_zoo.policies import from_pretrained
+from maskdp_zoo.workers import run_tasks
 
 GOAL_METHODS = (
     ("maskdp", "closed-loop"),
@@ -65,13 +66,16 @@ def run_benchmark(
     horizons=(20, 40, 60),
     progress=True,
     log=print,
+    jobs=1,
 ) -> dict:
     """Run every planned evaluation; with `progress`, one overall bar (episodes done of all
-    planned, with its ETA) above each suite's own bar."""
+    planned, with its ETA), above each suite's own bar when `jobs` is 1. `jobs`: worker
+    processes sharing the evaluations (`maskdp_zoo.workers`); the results are the same
+    whatever their number, since each evaluation is the same rollouts wherever it runs."""
     from tqdm.auto import tqdm
 
-    jobs, missing = plan(domains, kinds, horizons, set(bundled_names()))
-    for domain in dict.fromkeys(d for d in domains if not any(j[0] == d for j in jobs)):
+    planned, missing = plan(domains, kinds, horizons, set(bundled_names()))
+    for domain in dict.fromkeys(d for d in domains if not any(j[0] == d for j in planned)):
         log(f"{domain}: no zoo model bundled; skipped")
 
     def episodes(job) -> int:
@@ -79,29 +83,15 @@ def run_benchmark(
         sizes = [len(resolve_suite(suite_name(domain, task, kind, s), domain, task, kind)) for s in seeds]
         return sum(n if limit is None else min(n, limit) for n in sizes)
 
-    sizes = [episodes(j) for j in jobs]
+    sizes = [episodes(j) for j in planned]
+    settings = {"seeds": list(seeds), "limit": limit, "num_envs": num_envs, "progress": progress and jobs == 1}
     overall = tqdm(total=sum(sizes), desc="benchmark, all suites", unit="ep", disable=not progress, position=0)
-    results, policies = [], {}
-    for job, n in zip(jobs, sizes):
-        domain, kind, model_type, mode, task, h = job
-        # Each model is loaded once; the random policy starts afresh for each kind of suite.
-        key = (model_type, mode, domain) + ((kind,) if model_type == "random" else ())
-        if key not in policies:
-            policies[key] = _policy(model_type, mode, domain, seed=0)
-        r = evaluate(
-            policies[key],
-            f"{domain}-{task}",
-            kind,
-            seeds=seeds,
-            num_envs=num_envs,
-            limit=limit,
-            horizon=h or 60,
-            progress=progress,
-        )
-        r["method"] = method_label(model_type, mode)
-        r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
-        results.append(r)
-        overall.update(n)
+    results = [None] * len(planned)
+    tasks = [(group, settings) for group in _tasks(planned)]
+    for i, r in run_tasks(_evaluations, tasks, jobs=jobs, group=_domain):
+        results[i] = r
+        overall.update(sizes[i])
+        domain, kind, _, _, task, h = planned[i]
         summary = ", ".join(  # the table's precision; per-goal lists are in the JSON and markdown
             f"{k} {v['mean']:.2f}" for k, v in r["summary"].items() if not isinstance(v["mean"], list)
         )
@@ -112,3 +102,49 @@ def run_benchmark(
             log(line)
     overall.close()
     return {"results": results, "missing": missing, "seeds": list(seeds), "limit": limit}
+
+
+def _policy_key(job) -> tuple:
+    """Which loaded policy a planned evaluation uses: each model once; the random policy afresh
+    for each kind of suite, its draws running on over that kind's tasks."""
+    domain, kind, model_type, mode, _, _ = job
+    return (model_type, mode, domain) + ((kind,) if model_type == "random" else ())
+
+
+def _tasks(planned) -> list[list]:
+    """The planned evaluations as tasks of (index, job), in plan order: each model's
+    evaluations one by one, and the random policy's of one kind in one task, in order, so that
+    its draws are those of one process running them all."""
+    tasks, random_tasks = [], {}
+    for i, job in enumerate(planned):
+        key = _policy_key(job)
+        if job[2] != "random":
+            tasks.append([(i, job)])
+        elif key in random_tasks:
+            random_tasks[key].append((i, job))
+        else:
+            random_tasks[key] = [(i, job)]
+            tasks.append(random_tasks[key])
+    return tasks
+
+
+def _domain(task) -> str:
+    """A task's group for the workers: its domain (a process's first envs of a domain compile
+    its simulators, and each model is loaded once per process)."""
+    group, _ = task
+    return group[0][1][0]
+
+
+def _evaluations(task, cache: dict):
+    """Run one task's evaluations in order, yielding (index, result) for each; `cache` keeps
+    the loaded policies of this process."""
+    group, settings = task
+    for i, job in group:
+        domain, kind, model_type, mode, task_name, h = job
+        key = _policy_key(job)
+        if key not in cache:
+            cache[key] = _policy(model_type, mode, domain, seed=0)
+        r = evaluate(cache[key], f"{domain}-{task_name}", kind, horizon=h or 60, **settings)
+        r["method"] = method_label(model_type, mode)
+        r["model"] = None if model_type == "random" else f"{model_type}-{domain}"
+        yield i, r
