@@ -1,11 +1,13 @@
 """Work spread over worker processes: every result comes back, errors surface, and the
 benchmark's numbers do not depend on how many processes share it."""
 
+import json
 import os
 from collections import deque
 
 import pytest
 
+from maskdp_zoo.cli import main
 from maskdp_zoo.workers import WorkerError, _Schedule, check_jobs, run_tasks
 from maskdp_zoo.zoo.benchmark import _domain, _tasks, plan, run_benchmark
 
@@ -95,16 +97,41 @@ def test_benchmark_tasks_are_the_plan_with_the_random_draws_of_a_kind_together()
     assert {_domain((t, {})) for t in tasks} == {"walker", "cheetah"}
 
 
+def without_timings(x):
+    if isinstance(x, dict):
+        return {k: without_timings(v) for k, v in x.items() if k != "seconds"}
+    return [without_timings(v) for v in x] if isinstance(x, list) else x
+
+
 def test_the_benchmark_gives_the_same_numbers_on_two_processes():
     """The bundled walker zoo, a slice of each suite: the same results as one process, every
     score and entry, only the timings differ."""
 
-    def strip(x):
-        if isinstance(x, dict):
-            return {k: strip(v) for k, v in x.items() if k != "seconds"}
-        return [strip(v) for v in x] if isinstance(x, list) else x
-
     kwargs = dict(kinds=("goal", "prompt"), seeds=(0,), limit=2, num_envs=2, horizons=(20,), progress=False)
     one = run_benchmark(("walker",), log=lambda *_: None, **kwargs)
     two = run_benchmark(("walker",), log=lambda *_: None, jobs=2, **kwargs)
-    assert len(one["results"]) == 3 * (5 + 3) and strip(two) == strip(one)
+    assert len(one["results"]) == 3 * (5 + 3) and without_timings(two) == without_timings(one)
+
+
+@pytest.mark.parametrize("model", ["maskdp-walker", "random"])
+def test_eval_gives_the_same_numbers_on_two_processes(model, tmp_path):
+    """The suite seeds of each kind shared between two workers, combined as one process
+    combines them (the random policy's draws kept in order in one of them)."""
+
+    def results(jobs):
+        out = tmp_path / f"jobs{jobs}"
+        argv = ["eval", "--model", model, "--task", "walker-walk", "--kind", "goal", "prompt", "--horizon", "20"]
+        argv += ["--seeds", "0", "1", "--limit", "2", "--num-envs", "2", "--jobs", str(jobs), "--out", str(out)]
+        assert main(argv) == 0
+        (js,) = out.glob("*.json")
+        return without_timings(json.loads(js.read_text()))
+
+    one = results(1)
+    assert [r["kind"] for r in one] == ["goal", "prompt"] and list(one[0]["per_seed"]) == ["0", "1"]
+    assert results(2) == one
+
+
+def test_an_eval_error_in_a_worker_is_the_same_one_line_error(capsys):
+    argv = ["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "1", "--start", "100000"]
+    assert main([*argv, "--jobs", "2"]) == 2
+    assert "start must index an entry of the suite" in capsys.readouterr().err

@@ -7,6 +7,7 @@ Examples:
   maskdp-zoo eval --model maskdp-walker --task walker-run --set '{"goal_slack": 0}'   # acting fields
   maskdp-zoo eval --model maskdp-mixed-small-walker --task walker-walk --kind goal --update-cards
   maskdp-zoo eval --model maskdp-walker --task walker-walk --suite-dir results/suites   # `maskdp-zoo suites`' own
+  maskdp-zoo eval --model maskdp-walker --task walker-walk --kind goal multigoal --jobs 2   # the seeds on 2 processes
 """
 
 from __future__ import annotations
@@ -50,6 +51,13 @@ def add_arguments(p):
         "writes them (default: the bundled suites)",
     )
     p.add_argument("--num-envs", type=positive_int, default=16, help="sub-envs of the vector env (default: 16)")
+    p.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=1,
+        help="worker processes sharing the suite seeds, each on --threads torch threads (default: 1; one per "
+        "core is fastest, and every number is the same whatever the count)",
+    )
     p.add_argument("--out", default="results/eval", help="output directory (default: results/eval)")
     p.add_argument(
         "--json", action="store_true", help="print the full results as JSON (machine output) instead of the table"
@@ -74,11 +82,25 @@ def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, 
     return maskdp_zoo.from_pretrained(name, **fields)
 
 
+def seed_runs(task, cache: dict):
+    """`eval`'s suite runs of one task, in order, yielding ((evaluation, seed), result); `cache`
+    keeps the loaded model of the process running them (`maskdp_zoo.workers`)."""
+    from maskdp_zoo.evaluation.harness import evaluate_seed
+
+    (name, domain, mode, overrides), task_name, runs, settings = task
+    if "policy" not in cache:
+        cache["policy"] = load_policy(name, domain, mode, overrides=overrides)
+    for i, kind, h, seed in runs:
+        yield (i, seed), evaluate_seed(cache["policy"], task_name, kind, seed, horizon=h or 60, **settings)
+
+
 def run(args) -> int:
     import torch
+    from tqdm.auto import tqdm
 
-    from maskdp_zoo.evaluation import evaluate
+    from maskdp_zoo.evaluation.harness import combine_seeds
     from maskdp_zoo.evaluation.report import markdown, write
+    from maskdp_zoo.workers import run_tasks
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -95,30 +117,29 @@ def run(args) -> int:
                 + (f" with --suite-dir {args.suite_dir}" if args.suite_dir else "")
             )
     check_writable_dir(args.out, "--out")
-    policy = load_policy(args.model, domain, args.mode, overrides=overrides)
+    load_policy(args.model, domain, args.mode, overrides=overrides)  # a bad name or field fails before any worker
+    model = (args.model, domain, args.mode, overrides)
     method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
+    evaluations = [(kind, h) for kind in args.kind for h in (args.horizon if kind == "prompt" else [None])]
+    runs = [(i, kind, h, seed) for i, (kind, h) in enumerate(evaluations) for seed in args.seeds]
+    settings = dict(
+        num_envs=args.num_envs, limit=args.limit, start=args.start, suite_dir=args.suite_dir, progress=args.jobs == 1
+    )
+    # The random policy's draws carry on from one suite to the next: its runs stay in one task, in order.
+    name = f"{domain}-{task}"
+    tasks = [(model, name, runs, settings)] if args.model == "random" else [(model, name, [r], settings) for r in runs]
+    done = {}
+    bar = tqdm(total=len(runs), desc=f"eval {args.model}", unit="suite", disable=args.jobs == 1)
+    for key, result in run_tasks(seed_runs, tasks, jobs=args.jobs):
+        done[key] = result
+        bar.update(1)
+    bar.close()
     results = []
-    for kind in args.kind:
-        for h in args.horizon if kind == "prompt" else [None]:
-            r = evaluate(
-                policy,
-                f"{domain}-{task}",
-                kind,
-                seeds=args.seeds,
-                num_envs=args.num_envs,
-                limit=args.limit,
-                horizon=h or 60,
-                start=args.start,
-                suite_dir=args.suite_dir,
-            )
-            results.append(
-                {
-                    **r,
-                    "method": method,
-                    "model": args.model,
-                    **({"suite_dir": args.suite_dir} if args.suite_dir else {}),
-                }
-            )
+    for i, _ in enumerate(evaluations):
+        r = combine_seeds([done[(i, seed)] for seed in args.seeds])
+        results.append(
+            {**r, "method": method, "model": args.model, **({"suite_dir": args.suite_dir} if args.suite_dir else {})}
+        )
     js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
     if args.json:
         print(js.read_text().strip())

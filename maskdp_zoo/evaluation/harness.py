@@ -242,55 +242,89 @@ def evaluate(
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1.
     `suite_dir`: read the seeds' suites from there (`maskdp-zoo suites --out`), not the bundle.
     `threads`: torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`), so the
-    scores do not depend on the machine's core count."""
-    domain, _, task_name = str(task).partition("-")  # run_suite checks the task and the other arguments
+    scores do not depend on the machine's core count. The same as `combine_seeds` of one
+    `evaluate_seed` per seed, which is how `maskdp-zoo eval --jobs` shares the seeds out."""
+    seeds = check_seeds(seeds)
+    settings = dict(num_envs=num_envs, limit=limit, horizon=horizon, progress=progress, start=start)
+    return combine_seeds([evaluate_seed(policy, task, kind, s, suite_dir=suite_dir, **settings) for s in seeds])
+
+
+def check_seeds(seeds) -> list:
     seeds = list(seeds) if not isinstance(seeds, (int, np.integer)) else [seeds]
     if not seeds or not all(_is_int(s) and s >= 0 for s in seeds):
         raise ValueError(f"seeds must be one or more integers >= 0 (suite seeds); got {seeds!r}")
-    per_seed, strata, by_seed = {}, [], {}
-    for s in seeds:
-        run = run_suite(
-            policy,
-            domain,
-            task_name,
-            kind,
-            seed=s,
-            num_envs=num_envs,
-            limit=limit,
-            horizon=horizon,
-            progress=progress,
-            start=start,
-            suite_dir=suite_dir,
-        )
-        scores = entry_scores(kind, run["entries"])
-        if scores is not None:
-            strata.append(scores)
-            by_seed[str(int(s))] = [round(float(x), 5) for x in scores]
-        per_seed[int(s)] = {
-            **score(kind, run["entries"]),
-            "episodes": len(run["entries"]),
-            **(
-                {"undefined_ratio_entries": sum(not defined_ratio(e) for e in run["entries"])}
-                if kind == "prompt" and all("reference_return" in e for e in run["entries"])
-                else {}
-            ),
-            "seconds": round(run["seconds"], 2),
-        }
-    keys = [k for k, v in per_seed[int(seeds[0])].items() if isinstance(v, (float, list)) and k != "seconds"]
-    summary = {}
-    for k in keys:
-        vals = np.array([per_seed[int(s)][k] for s in seeds], dtype=float)
-        summary[k] = {"mean": vals.mean(0).tolist(), "std": vals.std(0).tolist()}
+    return seeds
+
+
+def evaluate_seed(
+    policy, task, kind, seed, num_envs=16, limit=None, horizon=60, progress=True, start=0, suite_dir=None
+) -> dict:
+    """One suite seed of `evaluate`: its scores, and every entry's (the same dict as
+    `evaluate` with `seeds=[seed]`, plus the unrounded entry scores `combine_seeds` reads)."""
+    domain, _, task_name = str(task).partition("-")  # run_suite checks the task and the other arguments
+    (seed,) = check_seeds([seed])
+    run = run_suite(
+        policy,
+        domain,
+        task_name,
+        kind,
+        seed=seed,
+        num_envs=num_envs,
+        limit=limit,
+        horizon=horizon,
+        progress=progress,
+        start=start,
+        suite_dir=suite_dir,
+    )
+    scores = entry_scores(kind, run["entries"])
+    prompt_ratios = kind == "prompt" and all("reference_return" in e for e in run["entries"])
     return {
         "task": task,
         "kind": kind,
         "horizon": horizon if kind == "prompt" else None,
-        "seeds": list(seeds),
+        "seeds": [int(seed)],
         "limit": limit,
         "start": int(start),
+        "per_seed": {
+            int(seed): {
+                **score(kind, run["entries"]),
+                "episodes": len(run["entries"]),
+                **(
+                    {"undefined_ratio_entries": sum(not defined_ratio(e) for e in run["entries"])}
+                    if prompt_ratios
+                    else {}
+                ),
+                "seconds": round(run["seconds"], 2),
+            }
+        },
+        "scores": None if scores is None else [float(x) for x in scores],
+    }
+
+
+def combine_seeds(runs: list[dict]) -> dict:
+    """`evaluate_seed` results of one evaluation over several seeds, in seed order, as
+    `evaluate` returns them: mean ± std over the seeds, and the IQM and mean over every
+    (seed, entry) score with 95% stratified-bootstrap intervals."""
+    first = runs[0]
+    fields = ("task", "kind", "horizon", "limit", "start")
+    if any(tuple(r[k] for k in fields) != tuple(first[k] for k in fields) for r in runs):
+        raise ValueError("combine_seeds takes the seeds of one evaluation (one task, kind, horizon and slice)")
+    seeds = [r["seeds"][0] for r in runs]
+    per_seed = {s: r["per_seed"][s] for s, r in zip(seeds, runs)}
+    keys = [k for k, v in per_seed[seeds[0]].items() if isinstance(v, (float, list)) and k != "seconds"]
+    summary = {}
+    for k in keys:
+        vals = np.array([per_seed[s][k] for s in seeds], dtype=float)
+        summary[k] = {"mean": vals.mean(0).tolist(), "std": vals.std(0).tolist()}
+    scored = all(r["scores"] is not None for r in runs)
+    strata = [np.asarray(r["scores"]) for r in runs] if scored else []
+    return {
+        **{k: first[k] for k in ("task", "kind", "horizon")},
+        "seeds": seeds,
+        "limit": first["limit"],
+        "start": first["start"],
         "per_seed": per_seed,
         "summary": summary,
-        # IQM and mean over every (seed, entry) score, with 95% stratified-bootstrap intervals
-        "intervals": interval_summary(strata) if len(strata) == len(seeds) else None,
-        "entry_scores": by_seed if len(strata) == len(seeds) else None,  # {seed: one score per entry}
+        "intervals": interval_summary(strata) if scored else None,
+        "entry_scores": {str(s): [round(x, 5) for x in r["scores"]] for s, r in zip(seeds, runs)} if scored else None,
     }
