@@ -355,6 +355,19 @@ def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tm
     assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"
 
 
+def test_train_zoo_on_two_processes_trains_the_weights_of_one(zoo, tmp_path):
+    argv = ["train-zoo", "--domain", "cheetah", "--model", "goal-mlp", "gpt", "--scale", "tiny", "--steps", "12"]
+    argv += ["--batch-size", "8", "--episodes", "1"]
+    for jobs in (1, 2):
+        roots = ["--run-root", str(tmp_path / f"runs{jobs}"), "--export-root", str(tmp_path / f"out{jobs}")]
+        assert cli([*argv, *roots, "--jobs", str(jobs)]) == 0
+    for name in ("goal-mlp-cheetah", "gpt-cheetah"):
+        one, two = (load_file(tmp_path / f"out{j}" / name / "model.safetensors") for j in (1, 2))
+        assert one.keys() == two.keys() and all(torch.equal(one[k], two[k]) for k in one)
+        logs = [(tmp_path / f"runs{j}" / name / "log.csv").read_text().splitlines() for j in (1, 2)]
+        assert [row.rsplit(",", 1)[0] for row in logs[0]] == [row.rsplit(",", 1)[0] for row in logs[1]]
+
+
 def test_train_zoo_cli_defaults_to_the_domains_zoo_budget(zoo, tmp_path, monkeypatch):
     import maskdp_zoo.zoo.train as zoo_train
 

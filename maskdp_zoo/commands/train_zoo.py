@@ -5,6 +5,7 @@ batch for every model (resumable from runs/zoo/<name>), and exports fp16 checkpo
 model card to checkpoints/<model>-<domain>. Examples:
 
   maskdp-zoo train-zoo --domain walker                       # all four models, CPU scale, 80k steps
+  maskdp-zoo train-zoo --domain walker --jobs 2              # the same, two models at a time (2 cores)
   maskdp-zoo train-zoo --domain cheetah --model maskdp --steps 40000
   maskdp-zoo train-zoo --domain walker --scale paper --steps 400000 --batch-size 384   # GPU recipe
   maskdp-zoo train-zoo --domain walker --model maskdp goal-gpt --data mixed --scale large  # maskdp-mixed-large-walker
@@ -95,6 +96,13 @@ def add_arguments(p):
         help="torch device, e.g. cuda or cpu (default: cuda when available)",
     )
     p.add_argument(
+        "--jobs",
+        type=positive_int,
+        default=1,
+        help="models trained side by side, one worker process each, on --threads torch threads (default: 1). "
+        "The weights are those of training them one after another; a worker's progress is in its run's log.csv",
+    )
+    p.add_argument(
         "--set",
         default=None,
         metavar="JSON",
@@ -107,7 +115,7 @@ def run(args) -> int:
     import torch
 
     from maskdp_zoo.commands.common import parse_overrides
-    from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
+    from maskdp_zoo.workers import run_tasks
 
     fields = parse_overrides(args.set)
     if fields and len(args.model) != 1:
@@ -132,25 +140,38 @@ def run(args) -> int:
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")
     given = {"steps": args.steps, "batch_size": args.batch_size, "lr": args.lr, "seed": args.seed}
     recipe = TrainConfig.zoo(args.domain, **{k: v for k, v in given.items() if v is not None})
-    for model_type in args.model:
-        out = train_zoo_model(
-            model_type,
-            args.domain,
-            recipe.steps,
-            recipe.batch_size,
-            recipe.lr,
-            seed=recipe.seed,
-            scale=args.scale,
-            data_root=args.data_root,
-            episodes=args.episodes,
-            run_root=args.run_root,
-            device=device,
-            snapshot_at=args.snapshot_at,
-            data=args.data,
-            export_root=None
-            if args.export_root is None
-            else Path(args.export_root) / zoo_name(model_type, args.domain, args.data, args.scale),
-            **fields,
-        )
+    settings = dict(
+        steps=recipe.steps,
+        batch_size=recipe.batch_size,
+        lr=recipe.lr,
+        seed=recipe.seed,
+        scale=args.scale,
+        data_root=args.data_root,
+        episodes=args.episodes,
+        run_root=args.run_root,
+        device=device,
+        snapshot_at=args.snapshot_at,
+        data=args.data,
+        progress=args.jobs == 1,
+        **fields,
+    )
+    export_root = args.export_root
+    if args.jobs > 1:  # the data is built (if missing) once, here, before the workers read it
+        from maskdp_zoo.zoo.train import domain_dataset
+
+        domain_dataset(args.domain, args.data_root, args.episodes, data=args.data)
+    tasks = [(model_type, args.domain, export_root, settings) for model_type in args.model]
+    for model_type, out in run_tasks(zoo_model, tasks, jobs=args.jobs):
         print(f"exported {out}")
     return 0
+
+
+def zoo_model(task, cache: dict):
+    """Train and export one zoo model, yielding (model type, where it was exported)."""
+    from maskdp_zoo.zoo.train import train_zoo_model, zoo_name
+
+    model_type, domain, export_root, settings = task
+    export = None
+    if export_root is not None:
+        export = Path(export_root) / zoo_name(model_type, domain, settings["data"], settings["scale"])
+    yield model_type, str(train_zoo_model(model_type, domain, export_root=export, **settings))
