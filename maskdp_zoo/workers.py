@@ -22,7 +22,9 @@ As with any spawning code, a script that calls this must guard its entry point w
 
 from __future__ import annotations
 
+import os
 import traceback
+import warnings
 from collections import deque
 from collections.abc import Callable, Hashable, Iterable, Iterator
 
@@ -59,6 +61,13 @@ def run_tasks(
         for task in tasks:
             yield from fn(task, cache)
         return
+    cpus = os.cpu_count() or 1
+    if jobs * threads > cpus:
+        warnings.warn(
+            f"{jobs} worker processes of {threads} thread(s) on {cpus} CPUs share cores, and run slower than "
+            f"{max(cpus // threads, 1)} would",
+            stacklevel=2,
+        )
     queues: dict = {}  # group -> deque of tasks, in the order given
     for i, task in enumerate(tasks):
         queues.setdefault(group(task) if group is not None else i, deque()).append(task)

@@ -32,3 +32,9 @@ obs, reward, terminated, truncated, info = env.step(policy.act(obs))
 print("wheel smoke: from_pretrained, gym.make and one step work outside the repo; first reward", reward)
 PY
 "$work/venv/bin/maskdp-zoo" list
+# The main job's worker processes, from the regular install (one domain and kind, to stay short).
+"$work/venv/bin/maskdp-zoo" benchmark --small --domain cheetah --kind goal --jobs 2 --no-plots --out "$work/bench" > "$work/bench.log"
+if ! grep -q "cheetah-run goal MaskDP (closed)" "$work/bench.log"; then
+    echo "wheel smoke: benchmark --jobs 2 printed no MaskDP result:"; cat "$work/bench.log"; exit 1
+fi
+echo "wheel smoke: benchmark --jobs 2 runs its worker processes from the wheel"

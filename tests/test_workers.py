@@ -135,3 +135,10 @@ def test_an_eval_error_in_a_worker_is_the_same_one_line_error(capsys):
     argv = ["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "1", "--start", "100000"]
     assert main([*argv, "--jobs", "2"]) == 2
     assert "start must index an entry of the suite" in capsys.readouterr().err
+
+
+def test_more_workers_than_cpus_are_warned_about(monkeypatch):
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    with pytest.warns(UserWarning, match="2 worker processes of 1 thread\\(s\\) on 1 CPUs share cores"):
+        pairs = list(run_tasks(squares, [("a", 1), ("b", 1)], jobs=2))
+    assert sorted(p[:3] for p in pairs) == [("a", 0, 0), ("b", 0, 0)]
