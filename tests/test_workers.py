@@ -135,6 +135,8 @@ def test_an_eval_error_in_a_worker_is_the_same_one_line_error(capsys):
     argv = ["eval", "--model", "maskdp-walker", "--task", "walker-stand", "--seeds", "0", "1", "--start", "100000"]
     assert main([*argv, "--jobs", "2"]) == 2
     assert "start must index an entry of the suite" in capsys.readouterr().err
+    assert main(["eval", "--model", "maskdp-nowhere", "--task", "walker-walk", "--jobs", "2"]) == 2
+    assert "maskdp-nowhere" in capsys.readouterr().err  # refused here, before any worker starts
 
 
 def test_more_workers_than_cpus_are_warned_about(monkeypatch):

@@ -117,7 +117,8 @@ def run(args) -> int:
                 + (f" with --suite-dir {args.suite_dir}" if args.suite_dir else "")
             )
     check_writable_dir(args.out, "--out")
-    load_policy(args.model, domain, args.mode, overrides=overrides)  # a bad name or field fails before any worker
+    if args.jobs > 1:  # a bad name or field fails here, before any worker starts
+        load_policy(args.model, domain, args.mode, overrides=overrides)
     model = (args.model, domain, args.mode, overrides)
     method = args.model + (f" ({args.mode})" if args.mode else "") + (f" {json.dumps(overrides)}" if overrides else "")
     evaluations = [(kind, h) for kind in args.kind for h in (args.horizon if kind == "prompt" else [None])]

@@ -155,12 +155,11 @@ def run(args) -> int:
         progress=args.jobs == 1,
         **fields,
     )
-    export_root = args.export_root
     if args.jobs > 1:  # the data is built (if missing) once, here, before the workers read it
         from maskdp_zoo.zoo.train import domain_dataset
 
         domain_dataset(args.domain, args.data_root, args.episodes, data=args.data)
-    tasks = [(model_type, args.domain, export_root, settings) for model_type in args.model]
+    tasks = [(model_type, args.domain, args.export_root, settings) for model_type in args.model]
     for model_type, out in run_tasks(zoo_model, tasks, jobs=args.jobs):
         print(f"exported {out}")
     return 0
