@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
             "machine more threads run slower)",
         )
         p.add_argument("--debug", action="store_true", help="on an error, show the full traceback")
-        p.set_defaults(_run=module.run, _name=name)
+        p.set_defaults(_run=module.run, _name=name, _torch=getattr(module, "USES_TORCH", True))
         parser.commands[name] = p
     return parser
 
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
     quiet_settotalmass()
     try:
-        _set_threads(args.threads)
+        _set_threads(args.threads, torch_too=args._torch)
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
         raise
@@ -92,14 +92,17 @@ def main(argv: list[str] | None = None) -> int:
         return _error(args._name, text)
 
 
-def _set_threads(threads: int) -> None:
-    """One torch thread per process unless asked (set before any work, and for OpenMP children)."""
+def _set_threads(threads: int, torch_too: bool = True) -> None:
+    """One torch thread per process unless asked (set before any work, and for OpenMP children).
+    A command whose module sets `USES_TORCH = False` (`list`) does not import torch at all: it
+    costs about a second and a half."""
     import os
 
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
-    import torch
+    if torch_too:
+        import torch
 
-    torch.set_num_threads(threads)
+        torch.set_num_threads(threads)
     from maskdp_zoo.threads import set_default_threads
 
     set_default_threads(threads)  # what fit, evaluate and episode_returns run on

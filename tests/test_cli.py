@@ -289,3 +289,15 @@ def test_benchmark_targets_count_the_tasks_benchmarked():
     assert "in 5 of 8 tasks: walker-t0, walker-t1" in text and "(target: at least 6 of 8 tasks, 5/7 of them)" in text
     assert "(target: at least 5 of 7 tasks, 5/7 of them)" in targets(rows(eight[:7], 5))
     assert "(target: at least 3 of 3 tasks, 5/7 of them)" in targets(rows(eight[:3], 3))
+
+
+def test_list_answers_without_importing_torch():
+    """The bundled checkpoints are read from their config.json files: `maskdp-zoo list` skips
+    torch's import, about a second and a half of every other command's start."""
+    import subprocess
+    import sys
+
+    code = "import sys; from maskdp_zoo.cli import main; assert main(['list']) == 0; assert 'torch' not in sys.modules"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "maskdp-walker" in run.stdout

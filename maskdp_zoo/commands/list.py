@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import sys
 
+USES_TORCH = False  # reading config.json files: the command line need not import torch
+
 
 def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
