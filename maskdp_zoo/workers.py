@@ -22,6 +22,7 @@ As with any spawning code, a script that calls this must guard its entry point w
 
 from __future__ import annotations
 
+import builtins
 import os
 import traceback
 import warnings
@@ -36,7 +37,8 @@ def check_jobs(jobs) -> int:
 
 
 class WorkerError(RuntimeError):
-    """A worker process died without reporting, or raised an error that could not be sent."""
+    """A worker process died, or raised an error other than a built-in one (named in the
+    message). Errors cross the pipe as text (type, message, traceback), never as objects."""
 
 
 def run_tasks(
@@ -82,7 +84,7 @@ class _Schedule:
         self.current = [None] * jobs  # each worker's group
         self.seen = [set() for _ in range(jobs)]  # the groups each worker has run
 
-    def next_task(self, worker: int):
+    def next_task(self, worker: int, others_busy: bool = True):
         mine = self.current[worker]
         if mine is not None and self.queues[mine]:
             return self.queues[mine].popleft()
@@ -93,8 +95,8 @@ class _Schedule:
         if not left:
             return None
         most = max(left, key=left.get)
-        if left[most] < 2 and most not in self.seen[worker]:
-            return None  # one task left, and a start-up here: its own process will get to it
+        if left[most] < 2 and most not in self.seen[worker] and others_busy:
+            return None  # one task left, and a start-up here: its own busy process will get to it
         return self._take(worker, most, first=False)
 
     def _take(self, worker: int, g, first: bool):
@@ -122,7 +124,7 @@ def _in_workers(fn, queues: dict, jobs: int, threads: int):
             conns.append(here)
 
         def give(w: int) -> None:
-            task = schedule.next_task(w)
+            task = schedule.next_task(w, others_busy=bool(busy - {w}))
             if task is not None:
                 conns[w].send(task)
                 busy.add(w)
@@ -140,17 +142,12 @@ def _in_workers(fn, queues: dict, jobs: int, threads: int):
                 if kind == "pair":
                     yield payload
                 elif kind == "error":
-                    error, text = payload
-                    raise (error or WorkerError(text)) from WorkerError(f"in the worker process:\n{text}")
+                    raise _rebuilt(*payload)
                 else:  # its task is done: it takes the next, and so may any worker left waiting
                     busy.discard(w)
-                    for v in [w, *range(jobs)]:
+                    for v in (w, *range(jobs)):
                         if v not in busy:
                             give(v)
-            if not busy and schedule.remaining():  # every worker declined a lone task: run it
-                give_anyway = next(q for q in schedule.queues.values() if q).popleft()
-                conns[0].send(give_anyway)
-                busy.add(0)
     finally:
         for w, (conn, process) in enumerate(zip(conns, processes)):
             if w in busy:  # stopped mid-task (an error elsewhere, or the caller stopped reading)
@@ -188,18 +185,19 @@ def _worker(conn, fn, threads: int) -> None:
         try:
             for pair in fn(task, cache):
                 conn.send(("pair", pair))
-        except BaseException as error:  # sent home whole where it can be, as text where not
-            conn.send(("error", (error if _round_trips(error) else None, traceback.format_exc())))
+        except BaseException as error:  # sent home as text: its type's name, its message, its traceback
+            conn.send(("error", (type(error).__module__, type(error).__qualname__, str(error), traceback.format_exc())))
             return
         conn.send(("done", None))
 
 
-def _round_trips(error: BaseException) -> bool:
-    """Whether the error can be rebuilt on the other side of the pipe (our own bytes, here)."""
-    import pickle
-
-    try:
-        pickle.loads(pickle.dumps(error))
-        return True
-    except Exception:
-        return False
+def _rebuilt(module: str, name: str, message: str, text: str) -> BaseException:
+    """A worker's error, raised here: a built-in one (ValueError, FileNotFoundError, ...) as
+    itself, any other as a WorkerError naming it; the worker's traceback as its cause."""
+    kind = getattr(builtins, name, None) if module == "builtins" else None
+    if isinstance(kind, type) and issubclass(kind, Exception):
+        error = kind(message)
+    else:
+        error = WorkerError(f"{name}: {message}")
+    error.__cause__ = WorkerError(f"in the worker process:\n{text}")
+    return error

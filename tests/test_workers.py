@@ -28,9 +28,15 @@ def dying(task, cache):
     yield
 
 
+class TaskRefused(Exception):
+    pass
+
+
 def failing(task, cache):
     if task == "bad":
         raise ValueError("task 'bad' was refused")
+    if task == "odd":
+        raise TaskRefused("task 'odd' was refused")
     yield task, 1
 
 
@@ -52,8 +58,11 @@ def test_workers_return_every_pair_of_every_task_on_their_own_threads(group):
 
 
 def test_an_error_in_a_worker_task_is_raised_here():
-    with pytest.raises(ValueError, match="task 'bad' was refused"):
+    with pytest.raises(ValueError, match="task 'bad' was refused") as raised:
         list(run_tasks(failing, ["ok", "bad", "ok2"], jobs=2))
+    assert "Traceback" in str(raised.value.__cause__)  # the worker's own traceback
+    with pytest.raises(WorkerError, match="TaskRefused: task 'odd' was refused"):  # not a built-in: named
+        list(run_tasks(failing, ["ok", "odd"], jobs=2))
 
 
 def test_a_worker_that_dies_is_reported():
@@ -83,6 +92,8 @@ def test_a_free_worker_keeps_to_its_group_then_starts_a_new_one_then_shares_the_
     one_left = _Schedule({"a": deque(["a0", "a1"])}, jobs=2)
     assert one_left.next_task(0) == "a0" and one_left.next_task(1) is None  # one task: not worth a start-up
     assert one_left.next_task(0) == "a1"
+    idle = _Schedule({"a": deque(["a0", "a1"])}, jobs=2)
+    assert idle.next_task(0) == "a0" and idle.next_task(1, others_busy=False) == "a1"  # no one else to run it
 
 
 def test_benchmark_tasks_are_the_plan_with_the_random_draws_of_a_kind_together():

@@ -156,9 +156,9 @@ def run(args) -> int:
         **fields,
     )
     if args.jobs > 1:  # the data is built (if missing) once, here, before the workers read it
-        from maskdp_zoo.zoo.train import domain_dataset
+        from maskdp_zoo.zoo.train import domain_data_dirs
 
-        domain_dataset(args.domain, args.data_root, args.episodes, data=args.data)
+        domain_data_dirs(args.domain, args.data_root, args.episodes, data=args.data)
     tasks = [(model_type, args.domain, args.export_root, settings) for model_type in args.model]
     for model_type, out in run_tasks(zoo_model, tasks, jobs=args.jobs):
         print(f"exported {out}")

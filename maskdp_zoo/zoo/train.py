@@ -43,6 +43,14 @@ def zoo_name(model_type: str, domain: str, data: str = "near-expert", scale: str
 def domain_dataset(
     domain: str, root=None, episodes: int | None = None, build: bool = True, data: str = "near-expert"
 ) -> TrajectoryDataset:
+    dirs = domain_data_dirs(domain, root, episodes, build, data)
+    return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
+
+
+def domain_data_dirs(
+    domain: str, root=None, episodes: int | None = None, build: bool = True, data: str = "near-expert"
+) -> list[Path]:
+    """The domain's per-task dataset directories, each built first where missing (`build`)."""
     if data not in PRETRAINING_DATA:
         raise ValueError(f"pretraining data must be one of {PRETRAINING_DATA}; got {data!r}")
     dirs = []
@@ -55,7 +63,7 @@ def domain_dataset(
                 )
             build_dataset(domain, task, data, episodes=episodes, root=root)
         dirs.append(d)
-    return TrajectoryDataset.from_directories(dirs, names=[f"{domain}-{t}" for t in TASKS[domain]])
+    return dirs
 
 
 def data_identity(domain: str, root=None, data: str = "near-expert") -> dict[str, str]:
