@@ -350,6 +350,30 @@ def whole_episodes(policy, many: dict, repeats: int) -> dict:
     }
 
 
+def one_decision(policy):
+    """An episode's first goal decision at batch 1, `act()` on one observation as a gym loop
+    makes it, and the query its model call gets (one unpadded query, so no length mask):
+    (act1, inputs, first), the last two for `bare_call`."""
+    one = goal_obs(1, policy.config.obs_dim)
+    single = {k: v[0] for k, v in one.items()}
+
+    def act1():
+        policy.reset()
+        return policy.act(single, kind="goal")
+
+    q = policy._query("goal", dict(one), 0, policy._memory_of(0, None))
+    policy.reset()
+    inputs = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)] + [None]
+    return act1, inputs, torch.tensor([q.first])
+
+
+def bare_call(policy, inputs, read, mode=torch.inference_mode):
+    """The model call act makes (`read`: the next action's token only; None: the whole
+    inpainting), in the inference mode act runs in, or under `mode`."""
+    with mode():
+        policy.model.inpaint(*inputs, read_actions=read)
+
+
 def measure(preset_name: str, batch: int, repeats: int) -> dict:
     torch.manual_seed(0)
     policy = MaskDP(preset("maskdp", preset_name, obs_dim=24, action_dim=6, domain="walker"))
@@ -361,13 +385,8 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     opt_ms = optimizer_steps(policy, batch, repeats)
     achieved = flops * fused / batch
     policy.eval()
-    one = goal_obs(1, D)
-    single = {k: v[0] for k, v in one.items()}
+    act1, one_query, first = one_decision(policy)
     many = goal_obs(32, D)
-
-    def act1():
-        policy.reset()
-        policy.act(single, kind="goal")
 
     def act32():
         policy.reset()
@@ -378,10 +397,6 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
             policy.reset()
             policy.act({k: v[i] for k, v in many.items()}, kind="goal")
 
-    q = policy._query("goal", {k: v for k, v in one.items()}, 0, policy._memory_of(0, None))
-    policy.reset()
-    one_query = [torch.from_numpy(x)[None] for x in (q.states, q.actions, q.state_mask, q.action_mask)] + [None]
-    first = torch.tensor([q.first])  # one unpadded query, so no length mask
     queries = [policy._query("goal", many, i, policy._memory_of(i, None)) for i in range(32)]
     policy.reset()
     *arrays, lengths = pack_queries(queries, D, cfg.action_dim).inputs()
@@ -389,10 +404,7 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     firsts = torch.tensor([q.first for q in queries])
 
     def model_call(inputs, read, mode=torch.inference_mode):
-        """The model call act makes (`read`: the next action's token only; None: the whole
-        inpainting), in the inference mode act runs in, or under `mode`."""
-        with mode():
-            policy.model.inpaint(*inputs, read_actions=read)
+        bare_call(policy, inputs, read, mode)
 
     def full32():  # a batch-32 call decoding every token (open loop's first plan)
         policy.reset()

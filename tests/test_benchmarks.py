@@ -3,6 +3,7 @@
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -93,3 +94,13 @@ def test_the_episode_replay_makes_the_model_calls_act_made():
     with torch.inference_mode():
         replayed = [policy.model.inpaint(*args, **kwargs)[1].numpy() for args, kwargs in calls]
     assert all(np.array_equal(a, r) for a, r in zip(acted, replayed))
+
+
+def test_act_without_its_model_call_acts_as_act_does():
+    """act_instructions.py times act() with its model call replaced by that call's result, as
+    what act adds; that path must give act's own action, and leave the model's method in place."""
+    act_instructions = load_benchmark("act_instructions")
+    paths = act_instructions.paths()
+    action = paths["act1"]()
+    assert np.array_equal(paths["act1_without_model"](), action)
+    assert np.array_equal(paths["act1"](), action)  # the real model call again
