@@ -108,6 +108,8 @@ def main():
     p.add_argument("--repeats", type=int, default=200, help="wall-time rounds per path")
     p.add_argument("--child", nargs=2, metavar=("PATH", "CALLS"), help=argparse.SUPPRESS)
     args = p.parse_args()
+    if args.calls < 1 or args.repeats < 1:
+        p.error(f"--calls and --repeats must be at least 1; got {args.calls} and {args.repeats}")
     torch.set_num_threads(1)
     if args.child:
         return child(args.child[0], int(args.child[1]))

@@ -403,9 +403,6 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
     batch_32 = [torch.from_numpy(x) for x in arrays] + [None if lengths is None else torch.from_numpy(lengths)]
     firsts = torch.tensor([q.first for q in queries])
 
-    def model_call(inputs, read, mode=torch.inference_mode):
-        bare_call(policy, inputs, read, mode)
-
     def full32():  # a batch-32 call decoding every token (open loop's first plan)
         policy.reset()
         with policy_mode(policy, "open-loop"):
@@ -413,15 +410,16 @@ def measure(preset_name: str, batch: int, repeats: int) -> dict:
 
     paths = {
         "act1": act1,
-        "forward1": lambda: model_call(one_query, first),
-        "full1": lambda: model_call(one_query, None),
-        "forward1_no_grad": lambda: model_call(one_query, first, torch.no_grad),  # as act ran before inference mode
+        "forward1": lambda: bare_call(policy, one_query, first),
+        "full1": lambda: bare_call(policy, one_query, None),
+        # as act ran before inference mode
+        "forward1_no_grad": lambda: bare_call(policy, one_query, first, torch.no_grad),
     }
     t = interleaved(paths, 10 * repeats)
     lat1, fwd1, whole1, t1_no_grad = t["act1"], t["forward1"], t["full1"], t["forward1_no_grad"]
     in_modes = {
-        "inference": lambda: model_call(batch_32, firsts),
-        "no_grad": lambda: model_call(batch_32, firsts, torch.no_grad),
+        "inference": lambda: bare_call(policy, batch_32, firsts),
+        "no_grad": lambda: bare_call(policy, batch_32, firsts, torch.no_grad),
     }
     modes = interleaved(in_modes, 10 * repeats)
 
