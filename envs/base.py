@@ -7,6 +7,7 @@ order.
 
 from __future__ import annotations
 
+import hashlib
 from typing import Any
 
 import gymnasium as gym
@@ -19,8 +20,9 @@ RESET_OPTIONS = ("physics", "domain")
 
 # A stored state may sit a little outside a joint's range or inside the floor: MuJoCo's
 # limits and contacts are soft. Over every state of the bundled suites the largest excess
-# is 0.41 (walker, rad or m) and the deepest contact 0.063 m; a state of another domain that
-# happens to have the same length is usually far outside both.
+# is 0.41 (walker, rad or m) and the deepest contact 0.063 m. These bounds catch a broken
+# state, not a foreign one: most cheetah states (the same length as walker's) pass walker's
+# check, so only the `domain` option tells them apart.
 JOINT_SLACK = 0.6
 MAX_PENETRATION = 0.15
 QUAT_TOLERANCE = 1e-3
@@ -119,6 +121,8 @@ class SuiteBackend:
         dm._reset_next_step = False
         dm._step_count = 0
 
+    episode_model_fields: tuple[str, ...] = ()  # model arrays the task itself rewrites each episode
+
     def recycle(self, dm) -> None:
         dm.physics.reset()  # mj_resetData: qpos, qvel, act, ctrl, warm start as the model defines them
         dm.task._random = np.random.RandomState()  # an unseeded generator, as a fresh env's
@@ -145,10 +149,33 @@ _POOL: dict[tuple[str, str], list] = {}
 POOL_SIZE = 32  # simulators kept per task
 
 
+def model_fingerprint(physics, skip: tuple[str, ...] = ()) -> str:
+    """sha256 over the compiled model's numeric arrays and options (textures aside, `skip`
+    left out): what tells a simulator whose model a user edited (masses, gravity, friction,
+    for domain randomisation) from a stock one. About 2 ms."""
+    model = physics.model.ptr
+    h = hashlib.sha256()
+    for owner, prefix in ((model, ""), (model.opt, "opt.")):
+        for name in dir(owner):
+            if name.startswith("_") or name.startswith("tex_") or name in skip:
+                continue
+            value = getattr(owner, name)
+            if isinstance(value, (np.ndarray, int, float)) and not isinstance(value, bool):
+                h.update((prefix + name).encode())
+                h.update(np.ascontiguousarray(value).tobytes())
+    return h.hexdigest()
+
+
+def _stock_fingerprint(domain: str, dm) -> str:
+    return model_fingerprint(dm.physics, backend_for(domain, dm).episode_model_fields)
+
+
 def _take_simulator(domain: str, task: str):
     pool = _POOL.get((domain, task))
     if not pool:
-        return load_dm_env(domain, task)
+        dm = load_dm_env(domain, task)
+        dm._maskdp_stock_model = _stock_fingerprint(domain, dm)  # checked before it is pooled again
+        return dm
     dm = pool.pop()
     backend_for(domain, dm).recycle(dm)
     return dm
@@ -330,8 +357,10 @@ class DMControlEnv(gym.Env):
         if self._closed:
             return
         self._closed = True
-        pool = _POOL.setdefault((self.spec_info.domain, self.spec_info.task), [])
-        if self._pooled and len(pool) < POOL_SIZE:
+        domain = self.spec_info.domain
+        pool = _POOL.setdefault((domain, self.spec_info.task), [])
+        stock = self._pooled and _stock_fingerprint(domain, self._dm) == self._dm._maskdp_stock_model
+        if stock and len(pool) < POOL_SIZE:  # a simulator whose model was edited is not handed on
             pool.append(self._dm)  # reused by the next env of this task (see `_take_simulator`)
         else:
             self._shimmy.close()

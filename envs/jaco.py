@@ -86,6 +86,8 @@ class JacoBackend(SuiteBackend):
         `observation` resets the observation updater)."""
         dm._reset_next_step = False
 
+    episode_model_fields = ("site_pos", "site_sameframe")  # the target site, placed anew each episode
+
     def recycle(self, dm) -> None:
         dm.physics.reset()
         dm._random_state = np.random.RandomState()

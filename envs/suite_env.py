@@ -9,6 +9,8 @@ import numpy as np
 from maskdp_envs.base import DMControlEnv, check_array, check_options, check_state_domain
 from maskdp_envs.suite import resolve_suite
 
+RENDER_KWARGS = ("render_width", "render_height", "camera_id")  # passed on to the task env
+
 
 class SuiteEnv(gym.Env):
     """Base class. Subclasses set `kind`, `explicit_keys` and implement `_start(entry)`.
@@ -26,6 +28,12 @@ class SuiteEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}  # fps set per task in __init__
 
     def __init__(self, domain: str, task: str, suite=None, render_mode: str | None = None, order=None, **render_kwargs):
+        unknown = sorted(set(render_kwargs) - set(RENDER_KWARGS))
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__} got unknown keyword argument(s) {unknown}; it takes suite, render_mode, "
+                f"order and the rendering arguments {list(RENDER_KWARGS)}"
+            )
         self.task_env = DMControlEnv(domain, task, render_mode=render_mode, **render_kwargs)
         self.spec_info = self.task_env.spec_info
         self.reports_pinch = self.spec_info.domain == "jaco"  # an arm: where the hand is, too
@@ -39,12 +47,19 @@ class SuiteEnv(gym.Env):
         self.action_space = self.task_env.action_space
         self._render_kwargs = render_kwargs
         self._goal_renderer: DMControlEnv | None = None
-        self._order = None if order is None else [int(i) for i in order]
+        self._order = None if order is None else self._check_order(order)
         self._next = 0
-        if self._order is not None:
-            bad = [i for i in self._order if not 0 <= i < len(self.suite)]
-            if not self._order or bad:
-                raise ValueError(f"order must be a non-empty list of entries in [0, {len(self.suite)}); bad: {bad}")
+
+    def _check_order(self, order) -> list[int]:
+        """`order`: a non-empty list of entry numbers (ints; never rounded) in [0, len(suite))."""
+        n = len(self.suite)
+        entries = list(order) if isinstance(order, (list, tuple, range, np.ndarray)) else None
+        if not entries or not all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in entries):
+            raise ValueError(f"order must be a non-empty list of int entries in [0, {n}); got {order!r}")
+        bad = [int(i) for i in entries if not 0 <= i < n]
+        if bad:
+            raise ValueError(f"order must be a non-empty list of entries in [0, {n}); bad: {bad}")
+        return [int(i) for i in entries]
 
     def _check_started(self) -> None:
         if self._t is None:
@@ -87,9 +102,14 @@ class SuiteEnv(gym.Env):
         raise NotImplementedError
 
     def _check_budget(self, name: str, value, shape=()) -> np.ndarray:
+        """Step counts in [1, the task's step limit]: an episode cannot outlast the simulator's."""
         arr = np.asarray(value)
-        if arr.shape != shape or not np.issubdtype(arr.dtype, np.integer) or np.any(arr < 1):
-            raise ValueError(f"reset option {name!r} must be positive int(s) of shape {shape}; got {value!r}")
+        limit = self.spec_info.episode_steps
+        if arr.shape != shape or not np.issubdtype(arr.dtype, np.integer) or np.any(arr < 1) or np.any(arr > limit):
+            raise ValueError(
+                f"reset option {name!r} must be int(s) of shape {shape} in [1, {limit}] ({self.spec_info.name}'s "
+                f"step limit); got {value!r}"
+            )
         return arr.astype(np.int64)
 
     def _restore(self, entry: dict) -> np.ndarray:

@@ -77,8 +77,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _set_threads(args.threads, torch_too=args._torch)
         return int(args._run(args) or 0)
-    except KeyboardInterrupt:
-        raise
+    except KeyboardInterrupt as err:  # Ctrl-C: one line, and the shell's exit code for SIGINT
+        if args.debug:
+            raise
+        print(f"\nmaskdp-zoo {args._name}: interrupted{': ' + str(err) if str(err) else ''}", file=sys.stderr)
+        return 130
     except SystemExit as err:
         if err.code is None or isinstance(err.code, int):
             raise

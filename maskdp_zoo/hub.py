@@ -69,11 +69,16 @@ def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revis
         if not (candidate / CONFIG_NAME).exists():
             raise FileNotFoundError(f"{candidate} is a directory but has no {CONFIG_NAME}")
         return candidate
+    if candidate.is_file():
+        raise ValueError(f"{candidate} is a file; pass the checkpoint's directory (the one holding {CONFIG_NAME})")
     name = str(name_or_path)
-    bundled = bundled_dir() / name
-    if (bundled / CONFIG_NAME).exists():
-        return bundled
-    if name.count("/") != 1 or name.startswith((".", "/")):
+    seps = name.count("/") + name.count(os.sep) * (os.sep != "/")
+    if isinstance(name_or_path, os.PathLike) or name.startswith((".", "/", "~")) or name.endswith("/") or seps > 1:
+        # a path, not a name: never replaced by a bundled model that shares its last part
+        raise _unknown(name, "there is no checkpoint directory at that path")
+    if seps == 0 and (bundled_dir() / name / CONFIG_NAME).exists():
+        return bundled_dir() / name
+    if seps == 0 or os.sep in name and os.sep != "/":
         raise _unknown(name, "it is not a local directory, a bundled name, or a Hub repo id 'org/name'")
     from huggingface_hub import constants, snapshot_download
 
@@ -98,19 +103,21 @@ def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revis
 
 
 def list_models() -> list[dict]:
-    """The bundled checkpoints: name, model_type, domain (and task for experts)."""
+    """The bundled checkpoints: name, model_type, domain (and task for experts). A folder whose
+    config.json cannot be read is listed too, with an "error" saying why (and no type), so one
+    broken checkpoint does not hide the others."""
     rows = []
     for name in bundled_names():
-        cfg = read_config(bundled_dir() / name)
-        rows.append(
-            {
-                "name": name,
-                "model_type": cfg.get("model_type"),
-                "domain": cfg.get("domain"),
-                "task": cfg.get("task", ""),
-                "path": str(bundled_dir() / name),
-            }
-        )
+        row = {"name": name, "model_type": None, "domain": None, "task": "", "path": str(bundled_dir() / name)}
+        try:
+            cfg = read_config(bundled_dir() / name)
+            if not isinstance(cfg, dict):
+                raise ValueError(f"{name}/{CONFIG_NAME} holds a JSON {type(cfg).__name__}; expected an object")
+        except (OSError, ValueError) as err:
+            row["error"] = str(err)
+        else:
+            row.update(model_type=cfg.get("model_type"), domain=cfg.get("domain"), task=cfg.get("task", ""))
+        rows.append(row)
     return rows
 
 

@@ -23,4 +23,6 @@ def task_state(observation, who: str) -> tuple[np.ndarray, str]:
         raise ValueError(f"{name} is not a numeric array: {err}") from None
     if not np.isfinite(x).all():
         raise ValueError(f"{name} contains NaN or inf")
+    if x.ndim == 2 and len(x) == 0:
+        raise ValueError(f"{name} is an empty batch, shape {x.shape}; {who} acts on at least one env's")
     return x, name

@@ -1,5 +1,5 @@
 """The one strict way weights come into a module: a safetensors file (never pickle), every
-tensor present, none extra, each of the module's shape; dtypes are cast to the module's."""
+tensor present, none extra, each of the module's shape and finite; dtypes are cast to the module's."""
 
 from __future__ import annotations
 
@@ -27,7 +27,7 @@ def load_weights(module: nn.Module, path: str | os.PathLike, what: str = "") -> 
 
 
 def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], source: str = "state dict") -> None:
-    """Load a state dict; missing, unexpected or mis-shaped tensors are a ValueError."""
+    """Load a state dict; missing, unexpected, mis-shaped or non-finite tensors are a ValueError."""
     own = module.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
@@ -40,4 +40,8 @@ def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], source:
     wrong = [f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape]
     if wrong:
         raise ValueError(f"{source} has tensors of the wrong shape for this config (file vs model): {wrong[:5]}")
+    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        more = " ..." if len(bad) > 5 else ""
+        raise ValueError(f"{source} holds NaN or inf in {bad[:5]}{more}; weights must be finite")
     module.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()}, strict=True)

@@ -257,6 +257,19 @@ def test_collect_takes_a_bundled_expert_by_name(tmp_path, capsys):
     assert len(list(out.glob("episode_*.npz"))) == 1
 
 
+def test_collect_continues_its_own_collection_and_refuses_to_mix_another(tmp_path, capsys):
+    out = tmp_path / "ww"
+    argv = ["collect", "--task", "walker-walk", "--episodes", "1", "--out", str(out)]
+    assert main(argv) == 0
+    assert main([*argv, "--start-index", "1"]) == 0  # the same collection, more episodes
+    assert json.loads((out / "metadata.json").read_text())["episodes"] == 2
+    before = sorted(p.name for p in out.iterdir())
+    assert main([*argv, "--policy", "td3-walker-walk"]) == 2
+    assert "already holds 2 episodes of another collection" in capsys.readouterr().err
+    assert main([*argv, "--noise", "0.1"]) == 2
+    assert sorted(p.name for p in out.iterdir()) == before
+
+
 def test_eval_reports_the_entries_it_evaluated(tmp_path, capsys):
     argv = ["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(tmp_path)]
     assert main([*argv, "--start", "299", "--limit", "2"]) == 0  # the goal suite has 300 entries: 1 is left
@@ -266,12 +279,26 @@ def test_eval_reports_the_entries_it_evaluated(tmp_path, capsys):
     assert "; first 2 entries per suite" in capsys.readouterr().out
 
 
-def test_an_error_starts_on_its_own_line_after_a_progress_bar(tmp_path, capsys):
-    argv = ["eval", "--model", "goal-mlp-walker", "--task", "walker-walk", "--kind", "prompt", "--seeds", "0"]
+def test_an_error_starts_on_its_own_line_after_a_progress_bar(tmp_path, capsys, monkeypatch):
+    from maskdp_zoo.policies.baselines import GoalMLP
+
+    def failing(self, obs, kind):
+        raise ValueError("a failure inside the rollout")
+
+    monkeypatch.setattr(GoalMLP, "_act_batch", failing)
+    argv = ["eval", "--model", "goal-mlp-walker", "--task", "walker-walk", "--kind", "goal", "--seeds", "0"]
     assert main([*argv, "--limit", "2", "--out", str(tmp_path)]) == 2  # fails inside the first rollout
     err = capsys.readouterr().err
-    at = err.index("maskdp-zoo eval: error: GoalMLP acts in")
+    at = err.index("maskdp-zoo eval: error: a failure inside the rollout")
     assert "0/2" in err[:at] and err[at - 1] in "\r\n", repr(err)
+
+
+def test_a_model_is_refused_before_any_rollout_in_an_env_kind_it_cannot_act_in(tmp_path, capsys):
+    argv = ["eval", "--model", "goal-mlp-walker", "--task", "walker-walk", "--kind", "prompt", "--seeds", "0"]
+    assert main([*argv, "--limit", "2", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "maskdp-zoo eval: error: GoalMLP acts in ['goal', 'multigoal'] envs, not in a prompt env" in err
+    assert "0/2" not in err
 
 
 def test_benchmark_targets_count_the_tasks_benchmarked():
@@ -289,6 +316,22 @@ def test_benchmark_targets_count_the_tasks_benchmarked():
     assert "in 5 of 8 tasks: walker-t0, walker-t1" in text and "(target: at least 6 of 8 tasks, 5/7 of them)" in text
     assert "(target: at least 5 of 7 tasks, 5/7 of them)" in targets(rows(eight[:7], 5))
     assert "(target: at least 3 of 3 tasks, 5/7 of them)" in targets(rows(eight[:3], 3))
+
+
+def test_list_names_an_unreadable_checkpoint_and_lists_the_others(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from maskdp_zoo.hub import bundled_dir
+
+    shutil.copytree(bundled_dir() / "maskdp-walker", tmp_path / "maskdp-walker")
+    (tmp_path / "broken").mkdir()
+    (tmp_path / "broken" / "config.json").write_text("[1, 2]")
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    assert main(["list"]) == 1
+    captured = capsys.readouterr()
+    assert "broken         unreadable: broken/config.json holds a JSON list" in captured.out
+    assert "maskdp-walker  maskdp  walker" in captured.out
+    assert "1 checkpoint(s) could not be read: broken" in captured.err
 
 
 def test_list_answers_without_importing_torch():

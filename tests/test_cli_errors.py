@@ -43,6 +43,7 @@ CASES = [
     ["collect"],
     ["collect", "--task", "walker-walk"],
     ["collect", "--task", "walker-walk", "--dataset", "nope"],
+    ["collect", "--task", "walker-walk", "--dataset", "heldout", "--out", "x"],
     ["collect", "--task", "walker-walk", "--policy", "/no/such/expert", "--episodes", "1", "--out", "x"],
     ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "0", "--out", "x"],
     ["collect", "--task", "walker-walk", "--policy", "random", "--episodes", "1", "--noise", "-1", "--out", "x"],

@@ -77,6 +77,27 @@ def test_bad_episode_files_get_clear_errors(tmp_path, episodes_dir):
     with pytest.raises(FileNotFoundError, match="no episode"):
         (tmp_path / "empty").mkdir()
         read_episodes(tmp_path / "empty")
+    with pytest.raises(EpisodeFormatError, match=r"'observation' has shape \(1001,\); expected \(L\+1, width\)"):
+        write_episode(tmp_path / "x", 0, dict(ep, observation=ep["observation"][:, 0]))
+    with pytest.raises(EpisodeFormatError, match=r"'reward' has shape \(1001, 2\); expected \(1001, 1\)"):
+        write_episode(tmp_path / "x", 0, dict(ep, reward=np.zeros((1001, 2), np.float32)))
+    with pytest.raises(ValueError, match="limit counts episodes and must be an int >= 1"):
+        read_episodes(good.parent, limit=-1)
+
+
+def test_dataset_arguments_and_values_are_checked(tmp_path, episodes_dir):
+    from maskdp_zoo.data import read_metadata
+
+    walk = episodes_dir[("walker", "walk")]
+    with pytest.raises(ValueError, match="2 names for 1 directories"):
+        TrajectoryDataset.from_directories([walk], names=["a", "b"])
+    ep = read_episode(episode_paths(walk)[0])
+    ep["reward"][7] = np.nan
+    with pytest.raises(ValueError, match=r"episode 0 has non-finite rewards \(step 7\)"):
+        TrajectoryDataset([ep]).check_values()
+    (tmp_path / "metadata.json").write_text('{"domain": "walker",')
+    with pytest.raises(ValueError, match=r"metadata.json is not valid JSON .*records how the dataset was built"):
+        read_metadata(tmp_path)
 
 
 def test_dataset_windows_pair_each_state_with_its_action(episodes_dir):

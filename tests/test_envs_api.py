@@ -189,6 +189,28 @@ def test_a_reused_simulator_behaves_like_a_fresh_one(domain, task):
         fresh.step(np.zeros(fresh.action_space.shape, np.float32))
 
 
+@pytest.mark.parametrize("domain,task", [("walker", "walk"), ("jaco", "reach")])
+def test_a_simulator_whose_model_was_edited_is_not_handed_to_the_next_env(domain, task):
+    """Domain randomisation edits the model (masses, gravity); a later env must still get the
+    stock one. Jaco's own per-episode target site does not count as an edit."""
+    from maskdp_envs.base import _POOL, DMControlEnv
+
+    _POOL.clear()
+    plain = DMControlEnv(domain, task)
+    plain.reset(seed=0)
+    plain.close()
+    assert len(_POOL[(domain, task)]) == 1  # a stock simulator is pooled after an episode
+    edited = DMControlEnv(domain, task)
+    edited.reset(seed=0)
+    edited._dm.physics.model.opt.gravity[2] = -1.0
+    edited._dm.physics.model.body_mass[1] *= 3
+    edited.close()
+    assert not _POOL[(domain, task)]  # discarded, not pooled
+    fresh = DMControlEnv(domain, task)
+    assert fresh._dm.physics.model.opt.gravity[2] == -9.81
+    fresh.close()
+
+
 @pytest.mark.parametrize("domain,task", [("walker", "walk"), ("cheetah", "run"), ("quadruped", "walk")])
 def test_advance_steps_exactly_as_step_without_the_reward(domain, task):
     """The goal envs' `advance` skips the task's reward; physics and observations stay `step`'s,

@@ -62,6 +62,27 @@ def test_truncated_newest_checkpoint_falls_back_to_the_one_before_and_resumes_ex
     assert same_weights(resumed, whole)
 
 
+def test_ctrl_c_finishes_the_step_checkpoints_it_and_resumes_exactly(dataset, whole, tmp_path):
+    policy = make_policy()
+    draws = policy.sample_batch
+
+    def interrupted_at_step_3(*args):  # the signal arrives in the middle of step 3
+        batch = draws(*args)
+        if policy.__dict__.setdefault("_draws", 0) == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+        policy.__dict__["_draws"] += 1
+        return batch
+
+    policy.sample_batch = interrupted_at_step_3
+    handler = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt, match="at step 3, checkpointed in"):
+        fit(policy, dataset, steps=8, run_dir=tmp_path, **FAST)
+    assert checkpoint_steps(tmp_path) == [2, 3] and signal.getsignal(signal.SIGINT) is handler
+    resumed = make_policy()
+    fit(resumed, dataset, steps=8, run_dir=tmp_path, **FAST)
+    assert same_weights(resumed, whole)
+
+
 def test_a_flipped_byte_in_a_checkpoint_is_caught_by_its_sha256(dataset, whole, tmp_path):
     fit(make_policy(), dataset, steps=8, run_dir=tmp_path, stop_after=6, **FAST)
     newest = tmp_path / "checkpoint-000000006.safetensors"
@@ -138,9 +159,22 @@ def test_bad_data_is_refused_before_the_first_step(data_dir, tmp_path, fault, me
 def test_resuming_on_other_data_is_refused_unless_asked(dataset, data_dir, tmp_path):
     fit(make_policy(), dataset, steps=4, run_dir=tmp_path, stop_after=2, **FAST)
     other = TrajectoryDataset(read_episodes(data_dir)[:1])
+    mine = make_policy()
+    with torch.no_grad():
+        next(mine.parameters()).add_(1.0)  # the caller's own weights, not the run's
+    before = {k: v.clone() for k, v in mine.state_dict().items()}
     with pytest.raises(ValueError, match="trained on other data"):
-        fit(make_policy(), other, steps=4, run_dir=tmp_path, **FAST)
+        fit(mine, other, steps=4, run_dir=tmp_path, **FAST)
+    with pytest.raises(ValueError, match="trained with Adam; this run uses AdamW"):
+        fit(mine, dataset, steps=4, run_dir=tmp_path, **{**FAST, "weight_decay": 0.1})
+    assert all(torch.equal(v, before[k]) for k, v in mine.state_dict().items())  # a refusal loads nothing
     assert fit(make_policy(), other, steps=4, run_dir=tmp_path, allow_data_change=True, **FAST)["step"] == 4
+    state = json.loads((tmp_path / "checkpoint.json").read_text())
+    del state["numpy_rng"]
+    (tmp_path / "checkpoint.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match=r"lacks \['numpy_rng'\]; it cannot be resumed"):
+        fit(mine, other, steps=6, run_dir=tmp_path, **FAST)
+    assert all(torch.equal(v, before[k]) for k, v in mine.state_dict().items())
 
 
 SCRIPT = textwrap.dedent("""
@@ -224,6 +258,8 @@ def test_a_flipped_byte_in_a_weight_file_is_a_clear_error(saved):
         ),
         (lambda c: {**c, "acting": {**c["acting"], "mode": "sideways"}}, r"mode must be one of"),
         (lambda c: {**c, "surprise": 1}, r"unknown field\(s\) \['surprise'\]"),
+        (lambda c: {**c, "mask_ratios": [[0.5]]}, r"mask_ratios must be a flat list of fractions"),
+        (lambda c: {**c, "domain": "cheetah"}, r"a cheetah model has 17 observation and 6 action dims"),
     ],
 )
 def test_a_bad_config_is_a_clear_error(saved, edit, message):
@@ -234,6 +270,113 @@ def test_a_bad_config_is_a_clear_error(saved, edit, message):
     write_manifest(saved)  # the config is what it is: the manifest matches, the config itself is bad
     with pytest.raises(ValueError, match=message):
         MaskDP.from_pretrained(saved)
+
+
+def test_a_save_that_fails_on_the_way_leaves_the_old_checkpoint_loadable(saved, monkeypatch):
+    import maskdp_zoo.policies.base as base
+
+    before = {p.name: p.read_bytes() for p in saved.iterdir()}
+    (saved / "results.md").write_text("kept")  # a file the save does not write stays
+    other = make_policy()
+    with torch.no_grad():
+        next(other.parameters()).add_(1.0)
+
+    def full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(base, "save_file", full)
+    with pytest.raises(OSError, match="No space left"):
+        other.save_pretrained(saved)
+    monkeypatch.undo()
+    other.config.mask_ratios = tuple(np.float32(r) for r in other.config.mask_ratios)  # JSON cannot hold these
+    with pytest.raises(TypeError, match="JSON serializable"):
+        other.save_pretrained(saved)
+    assert {p.name: p.read_bytes() for p in saved.iterdir() if p.name != "results.md"} == before
+    assert same_weights(MaskDP.from_pretrained(saved), make_policy())
+    fresh = saved.parent / "never-made"
+    with pytest.raises(TypeError):
+        other.save_pretrained(fresh)
+    assert not fresh.exists()
+
+
+def test_non_finite_weights_are_refused_at_save_and_at_load(saved):
+    from safetensors.torch import load_file, save_file
+
+    from maskdp_zoo.hub import write_manifest
+
+    bad = make_policy()
+    with torch.no_grad():
+        bad.model.action_embed.weight[0, 0] = float("nan")
+    with pytest.raises(ValueError, match=r"refusing to save MaskDP: tensors \['model.action_embed.weight'\]"):
+        bad.save_pretrained(saved)
+    huge = make_policy()
+    huge.save_dtype = torch.float16
+    with torch.no_grad():
+        huge.model.action_embed.weight[0, 0] = 1e6  # beyond float16
+    with pytest.raises(ValueError, match="NaN or inf in torch.float16"):
+        huge.save_pretrained(saved)
+    state = load_file(str(saved / "model.safetensors"))
+    state["model.state_embed.bias"][0] = float("inf")
+    save_file(state, str(saved / "model.safetensors"), metadata={"format": "pt"})
+    write_manifest(saved)
+    with pytest.raises(ValueError, match=r"holds NaN or inf in \['model.state_embed.bias'\]"):
+        MaskDP.from_pretrained(saved)
+
+
+def test_a_path_that_does_not_exist_is_an_error_not_the_bundled_model_of_that_name(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    import maskdp_zoo
+    from maskdp_zoo.hub import bundled_dir
+
+    monkeypatch.chdir(tmp_path)  # no ./maskdp-walker here
+    for path in ("./maskdp-walker", "maskdp-walker/", "../checkpoints/maskdp-walker", Path("maskdp-walker")):
+        with pytest.raises(ValueError, match="there is no checkpoint directory at that path"):
+            maskdp_zoo.from_pretrained(path)
+    with pytest.raises(ValueError, match="is a file; pass the checkpoint's directory"):
+        maskdp_zoo.from_pretrained(bundled_dir() / "maskdp-walker" / "model.safetensors")
+    assert maskdp_zoo.from_pretrained("maskdp-walker").pretrained_from == str(bundled_dir() / "maskdp-walker")
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        ({"obs_dim": "24"}, r"'obs_dim' must be an int >= 1; got '24'"),
+        ({"hidden_sizes": 256}, r"'hidden_sizes' must be a list of ints >= 1; got 256"),
+        ({"domain": "cheetah"}, r"a cheetah expert has obs_dim 17 and action_dim 6; this one says 24 and 6"),
+    ],
+)
+def test_a_bad_expert_config_is_a_clear_error(tmp_path, edit, message):
+    import shutil
+
+    from maskdp_zoo.experts.actor import ExpertActor
+    from maskdp_zoo.hub import bundled_dir, write_manifest
+
+    shutil.copytree(bundled_dir() / "td3-walker-walk", tmp_path / "e")
+    config = json.loads((tmp_path / "e" / "config.json").read_text())
+    (tmp_path / "e" / "config.json").write_text(json.dumps({**config, **edit}))
+    write_manifest(tmp_path / "e")
+    with pytest.raises(ValueError, match=message):
+        ExpertActor.from_dir(tmp_path / "e")
+
+
+def test_an_expert_takes_the_zoo_policies_acting_calls():
+    import maskdp_zoo
+
+    expert = maskdp_zoo.from_pretrained("td3-walker-walk")
+    obs = {"observation": np.zeros((2, 24), np.float32), "desired_goal": np.zeros((2, 24), np.float32)}
+    expert.reset([0])
+    actions, state = expert.predict(obs, None, episode_start=np.array([True, False]), kind="goal")
+    assert actions.shape == (2, 6) and state is None
+    with pytest.raises(ValueError, match=r"is an empty batch, shape \(0, 24\)"):
+        expert.act(np.zeros((0, 24), np.float32))
+
+
+def test_mask_ratios_given_as_numpy_are_plain_floats_that_save(tmp_path):
+    config = preset("maskdp", "tiny", obs_dim=24, action_dim=6, domain="walker", mask_ratios=np.array([0.25, 0.5]))
+    assert config.mask_ratios == (0.25, 0.5) and all(type(r) is float for r in config.mask_ratios)
+    MaskDP(config).save_pretrained(tmp_path / "np")
+    assert MaskDP.from_pretrained(tmp_path / "np").config.mask_ratios == (0.25, 0.5)
 
 
 def test_only_acting_fields_can_be_overridden_at_load(saved):
@@ -292,7 +435,9 @@ def batch(obs, n):
     [
         (lambda o: {**o, "desired_goal": o["desired_goal"][:5]}, r"'desired_goal'\] has shape"),
         (lambda o: {k: v for k, v in o.items() if k != "time_left"}, "needs 'time_left'"),
-        (lambda o: {**o, "time_left": np.array([-1.0], np.float32)}, r"time_left'\] must be >= 0"),
+        (lambda o: {**o, "time_left": np.array([-1.0], np.float32)}, r"time_left'\] counts steps in \[0, 1000\]"),
+        (lambda o: {**o, "time_left": np.array([1e9], np.float32)}, r"time_left'\] counts steps in \[0, 1000\]"),
+        (lambda o: {k: v[:0] for k, v in batch(o, 2).items()}, r"empty batch, shape \(0, 24\)"),
         (lambda o: {**o, "desired_goal": np.full(24, np.nan, np.float32)}, "contains NaN"),
         (lambda o: {**o, "observation": np.full(24, 1e20, np.float32)}, "standard deviations from the training data"),
         (lambda o: {**o, "desired_goal": "far away"}, "not a numeric array"),

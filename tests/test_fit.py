@@ -215,6 +215,25 @@ def test_config_and_arguments(dataset):
     assert out["final"]["lr"] == TrainConfig().lr
 
 
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        ({"steps": 2.5}, r"steps must be an int; got 2.5 \(float\)"),
+        ({"batch_size": "8"}, r"batch_size must be an int; got '8' \(str\)"),
+        ({"batch_size": 0}, r"batch_size, log_every, checkpoint_every and keep_checkpoints must be >= 1"),
+        ({"steps": -1}, r"steps and seed must be >= 0"),
+        ({"seed": 1.5}, r"seed must be an int"),
+        ({"lr": float("nan")}, r"lr must be a finite number >= 0"),
+        ({"betas": (0.9,)}, r"betas must be Adam's two decay rates"),
+    ],
+)
+def test_bad_training_arguments_are_refused_before_anything_runs(dataset, tmp_path, bad, message):
+    with pytest.raises(ValueError, match=message):
+        fit(make_policy(), dataset, run_dir=tmp_path / "run", progress=False, **{"steps": 2, **bad})
+    assert not (tmp_path / "run").exists()
+    assert TrainConfig(steps=np.int64(3), lr=np.float32(0.5)).steps == 3  # numpy numbers become Python ones
+
+
 def _torchrun(*args):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [

@@ -57,6 +57,26 @@ def test_physics_state_carries_the_target_and_restores_bit_exactly():
         env.reset(options={"physics": state, "domain": "walker"})
 
 
+def test_a_mid_episode_state_restores_all_but_the_joint_torques():
+    """The last controls and the solver's warm start are not part of a state: a mid-episode
+    restore gives back positions, velocities and target, and every observation dim but the
+    joint torques, which read as under zero controls."""
+    env = DMControlEnv("jaco", "reach")
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        obs, _, _, _, info = env.step(rng.uniform(-1, 1, 9).astype(np.float32))
+    other = DMControlEnv("jaco", "reach")
+    restored, info2 = other.reset(options={"physics": info["physics"], "domain": "jaco"})
+    np.testing.assert_array_equal(info2["physics"], info["physics"])
+    torque = np.zeros(45, bool)
+    torque[15:21] = True
+    np.testing.assert_array_equal(restored[~torque], obs[~torque])
+    assert not np.array_equal(restored[torque], obs[torque])
+    again, _ = other.reset(options={"physics": info["physics"], "domain": "jaco"})
+    np.testing.assert_array_equal(again, restored)  # the same state, the same observation
+
+
 def test_episodes_last_250_steps_and_rewards_relabel_from_states():
     env = gym.make("maskdp/jaco-reach-v0")
     obs, info = env.reset(seed=2)

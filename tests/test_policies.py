@@ -226,6 +226,11 @@ def test_bad_observations_get_clear_errors(suite_paths):
     with pytest.raises(ValueError, match="checkpoint was trained on walker"):
         policy.check_env(env)
     walker = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")])
+    policy.check_env(walker)
+    with pytest.raises(ValueError, match="this env's are flat"):
+        policy.check_env(gym.make("maskdp/walker-walk-v0"))
+    with pytest.raises(ValueError, match=r"GPT acts in \['prompt'\] envs, not in a goal env"):
+        tiny(GPT).check_env(walker)
     obs, _ = walker.reset(seed=0)
     obs["observation"][3] = np.nan
     with pytest.raises(ValueError, match="NaN"):

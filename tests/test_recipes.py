@@ -75,6 +75,8 @@ def test_mixed_dataset_records_its_proportions(expert_env):
         "random": pytest.approx(1 / 3),
     }
     assert len(episode_paths(out)) == 3
+    out = build_dataset("walker", "walk", "mixed", episodes=2, root=expert_env / "m", progress=False)
+    assert len(episode_paths(out)) == read_metadata(out)["episodes"] == 2  # a smaller rebuild leaves no stale episode
 
 
 def test_mixed_v2_leaves_out_expert_level_snapshots(expert_env):

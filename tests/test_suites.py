@@ -186,7 +186,11 @@ def test_goal_env_start_observation_is_the_simulators(suite_paths):
         ({"physics": np.zeros(5), "goal": np.zeros(24), "budget": 10}, r"shape \(5,\); expected \(18,\)"),
         ({"physics": np.zeros(18), "goal": np.zeros(17), "budget": 10}, r"goal has shape \(17,\)"),
         ({"physics": np.zeros(18), "goal": np.full(24, np.nan), "budget": 10}, "NaN"),
-        ({"physics": np.zeros(18), "goal": np.zeros(24), "budget": 0}, "positive int"),
+        ({"physics": np.zeros(18), "goal": np.zeros(24), "budget": 0}, r"in \[1, 1000\]"),
+        (
+            {"physics": np.zeros(18), "goal": np.zeros(24), "budget": 1001},
+            r"in \[1, 1000\] \(walker-walk's step limit\)",
+        ),
         ("index", "must be a dict"),
     ],
 )
@@ -194,6 +198,15 @@ def test_bad_reset_options_get_clear_errors(suite_paths, options, match):
     env = gym.make("maskdp/walker-walk-goal-v0", suite=suite_paths[("walker", "walk", "goal")]).unwrapped
     with pytest.raises(ValueError, match=match):
         env.reset(options=options)
+
+
+def test_bad_make_arguments_get_clear_errors(suite_paths):
+    suite = suite_paths[("walker", "walk", "goal")]
+    for order in ([0.7, 1.9], "57", []):
+        with pytest.raises(ValueError, match="order must be a non-empty list of int entries"):
+            gym.make("maskdp/walker-walk-goal-v0", suite=suite, order=order)
+    with pytest.raises(TypeError, match=r"GoalReachingEnv got unknown keyword argument\(s\) \['horizon'\]"):
+        gym.make("maskdp/walker-walk-goal-v0", suite=suite, horizon=5)
 
 
 def test_explicit_goal_options_work(suite_paths, episodes_dir):

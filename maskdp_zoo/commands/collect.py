@@ -71,10 +71,12 @@ def run(args) -> int:
     import gymnasium as gym
 
     import maskdp_zoo  # noqa: F401  (registers envs)
-    from maskdp_zoo.data import collect, write_metadata
+    from maskdp_zoo.data import collect, episode_paths, write_metadata
     from maskdp_zoo.data.recipes import build_dataset, data_root
 
     t0 = time.time()
+    if args.dataset and args.out:
+        raise ValueError("--out is for a collection without --dataset; a zoo dataset goes under --root")
     if args.dataset:
         check_writable_dir(
             data_root(args.root), "--root" if args.root else "the dataset root (--root, $MASKDP_ZOO_DATA)"
@@ -100,6 +102,8 @@ def run(args) -> int:
         raise SystemExit("without --dataset, give one <domain>-<task> and --out")
     ((domain, task),) = args.task
     check_writable_dir(args.out, "--out")
+    recipe = {"domain": domain, "task": task, "policy": args.policy, "action_noise": args.noise, "seed": args.seed}
+    check_continues(args.out, recipe)
     policy = args.policy
     if policy != "random":
         from maskdp_zoo.experts.actor import ExpertActor
@@ -116,18 +120,27 @@ def run(args) -> int:
         args.out,
         start_index=args.start_index,
     )
-    write_metadata(
-        args.out,
-        {
-            "format_version": 1,
-            "domain": domain,
-            "task": task,
-            "policy": args.policy,
-            "action_noise": args.noise,
-            "seed": args.seed,
-            "episodes": len(paths),
-            "start_index": args.start_index,
-        },
-    )
+    held = [int(p.name.split("_")[1]) for p in episode_paths(args.out)]  # this call's and those it continued
+    write_metadata(args.out, {"format_version": 1, **recipe, "episodes": len(held), "start_index": min(held)})
     print(json.dumps({"episodes": len(paths), "out": args.out, "seconds": round(time.time() - t0, 1)}))
     return 0
+
+
+def check_continues(out, recipe: dict) -> None:
+    """A folder that already holds episodes takes more only from the same collection (the same
+    task, policy, noise and seed, e.g. with a later --start-index); anything else would mix
+    two datasets under one metadata.json."""
+    from pathlib import Path
+
+    from maskdp_zoo.data import episode_paths, read_metadata
+
+    held = episode_paths(out) if Path(out).is_dir() else []
+    if not held:
+        return
+    meta = read_metadata(out)
+    differs = {k: (meta.get(k), v) for k, v in recipe.items() if meta.get(k) != v}
+    if differs:
+        raise ValueError(
+            f"{out} already holds {len(held)} episodes of another collection (it, this call: {differs}); "
+            "collect into an empty folder, or continue that collection with its own arguments"
+        )

@@ -1,4 +1,5 @@
-"""List the bundled checkpoints (name, model type, domain, task); exit code 1 when there are none."""
+"""List the bundled checkpoints (name, model type, domain, task); exit code 1 when there are none or one
+cannot be read (it is listed with the reason)."""
 
 from __future__ import annotations
 
@@ -33,7 +34,13 @@ def run(args) -> int:
     }
     print(f"{'name':<{w['name']}}  {'type':<{w['model_type']}}  {'domain':<{w['domain']}}  task")
     for r in rows:
+        if "error" in r:
+            print(f"{r['name']:<{w['name']}}  unreadable: {r['error']}")
+            continue
         print(
             f"{r['name']:<{w['name']}}  {r['model_type']:<{w['model_type']}}  {r['domain']:<{w['domain']}}  {r['task']}"
         )
-    return 0
+    broken = [r["name"] for r in rows if "error" in r]
+    if broken:
+        print(f"maskdp-zoo list: {len(broken)} checkpoint(s) could not be read: {', '.join(broken)}", file=sys.stderr)
+    return 1 if broken else 0

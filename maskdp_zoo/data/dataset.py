@@ -52,9 +52,11 @@ class TrajectoryDataset:
         self.lengths = np.array([len(s) - 1 for s in self.states])  # steps per episode
 
     def check_values(self, action_bound: float = 1.0) -> None:
-        """Raise a ValueError naming the episode if a state or action is NaN/inf, or an action
-        lies outside [-action_bound, action_bound] (dm-control's action space)."""
-        for e, (s, a) in enumerate(zip(self.states, self.actions)):
+        """Raise a ValueError naming the episode if a state, action or reward is NaN/inf, or an
+        action lies outside [-action_bound, action_bound] (dm-control's action space)."""
+        for e, (s, a, r) in enumerate(zip(self.states, self.actions, self.rewards)):
+            if not np.isfinite(r).all():
+                raise ValueError(f"episode {e} has non-finite rewards (step {int(np.argwhere(~np.isfinite(r))[0, 0])})")
             if not np.isfinite(s).all():
                 raise ValueError(
                     f"episode {e} has non-finite observations (step {int(np.argwhere(~np.isfinite(s))[0, 0])})"
@@ -88,6 +90,8 @@ class TrajectoryDataset:
         training; `names` labels them (default: the directory names)."""
         if isinstance(directories, (str, os.PathLike)):
             directories = [directories]
+        if names is not None and len(names) != len(directories):
+            raise ValueError(f"{len(names)} names for {len(directories)} directories; give one name per directory")
         episodes, ids = [], []
         for i, d in enumerate(directories):
             eps = read_episodes(d, limit=limit)

@@ -19,6 +19,7 @@ import numpy as np
 
 from maskdp_envs import stack
 from maskdp_envs.npz import atomic_write, write_npz
+from maskdp_zoo.fileio import read_json_record
 
 KEYS = ("observation", "action", "reward", "discount", "physics")
 _NAME = re.compile(r"episode_(\d+)_(\d+)\.npz$")
@@ -57,9 +58,15 @@ def validate_episode(ep: dict[str, np.ndarray], where: str, dims: tuple[int, int
             raise EpisodeFormatError(f"{where}: {k!r} has dtype {np.asarray(ep[k]).dtype}; expected floats")
     if n < 2:
         raise EpisodeFormatError(f"{where}: {n} state(s); an episode needs the reset state and at least one step")
+    for k in ("observation", "action", "physics"):
+        if np.ndim(ep[k]) != 2:
+            raise EpisodeFormatError(f"{where}: {k!r} has shape {np.shape(ep[k])}; expected (L+1, width)")
+    for k in ("reward", "discount"):  # one value per row
+        if np.shape(ep[k]) not in ((n,), (n, 1)):
+            raise EpisodeFormatError(f"{where}: {k!r} has shape {np.shape(ep[k])}; expected ({n}, 1) or ({n},)")
     if dims is not None:
         for k, want in zip(("observation", "action", "physics"), dims):
-            if np.asarray(ep[k]).ndim != 2 or ep[k].shape[1] != want:
+            if ep[k].shape[1] != want:
                 raise EpisodeFormatError(f"{where}: {k!r} has shape {np.shape(ep[k])}; expected (L+1, {want})")
 
 
@@ -93,6 +100,9 @@ def episode_paths(directory: str | os.PathLike) -> list[Path]:
 
 
 def read_episodes(directory: str | os.PathLike, dims=None, limit: int | None = None) -> list[dict[str, np.ndarray]]:
+    """The episodes of `directory` in index order (the first `limit`, if given)."""
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1):
+        raise ValueError(f"limit counts episodes and must be an int >= 1 (or None: all); got {limit!r}")
     paths = episode_paths(directory)[:limit]
     if not paths:
         raise FileNotFoundError(f"{directory} holds no episode_<idx>_<len>.npz files")
@@ -108,9 +118,8 @@ def write_metadata(directory: str | os.PathLike, meta: dict) -> Path:
 
 def read_metadata(directory: str | os.PathLike) -> dict:
     """A dataset's metadata.json ({} if it has none); warns if it was built on another software stack."""
-    path = Path(directory) / METADATA_FILE
-    if not path.exists():
+    meta = read_json_record(Path(directory) / METADATA_FILE, "how the dataset was built")
+    if not meta:
         return {}
-    meta = json.loads(path.read_text())
     stack.check(meta.get("stack"), f"dataset {directory}")
     return meta

@@ -27,7 +27,7 @@ import gymnasium as gym
 from maskdp_envs import stack
 from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.data.collect import collect
-from maskdp_zoo.data.episodes import FORMAT_VERSION, write_metadata
+from maskdp_zoo.data.episodes import FORMAT_VERSION, episode_paths, write_metadata
 from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
@@ -113,7 +113,7 @@ def build_dataset(
     with torch_threads(1):
         if recipe in ("near-expert", "heldout"):
             weights = src / "model.safetensors"
-            collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
+            written = collect(env, ExpertActor.from_dir(src), episodes, ACTION_NOISE, seed, out, progress=progress)
             meta.update(
                 action_noise=ACTION_NOISE,
                 sources=[
@@ -127,11 +127,11 @@ def build_dataset(
                 meta["snapshot_returns"] = {s["file"]: s.get("eval_mean_return") for s in recorded}
             snapshots = [s["file"] for s in recorded]
             sources = [*snapshots, "random"]
-            counts = {s: 0 for s in sources}
+            counts, written = {s: 0 for s in sources}, []
             for e in range(episodes):  # episode e comes from source e mod n
                 name = sources[e % len(sources)]
                 policy = "random" if name == "random" else ExpertActor.from_dir(src, weights=name)
-                collect(
+                written += collect(
                     env, policy, 1, 0.0 if name == "random" else ACTION_NOISE, seed, out, start_index=e, progress=False
                 )
                 counts[name] += 1
@@ -147,6 +147,8 @@ def build_dataset(
                     for s in sources
                 ],
             )
+    for stale in set(episode_paths(out)) - set(written):  # an earlier build's episodes past this one's
+        stale.unlink()
     write_metadata(out, meta)
     return out
 

@@ -56,6 +56,30 @@ def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_s
     return actor
 
 
+def check_sizes(cfg_path, config: dict, what: str = "") -> None:
+    """An expert config's sizes are JSON ints: obs_dim, action_dim (>= 1) and hidden_sizes, a
+    list of them; and a known domain's config has that domain's sizes."""
+    from maskdp_envs.tasks import TASKS, task_spec
+
+    def count(v) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 1
+
+    for key in ("obs_dim", "action_dim"):
+        if key in config and not count(config[key]):
+            raise ValueError(f"{cfg_path}: {what}{key!r} must be an int >= 1; got {config[key]!r}")
+    hidden = config["hidden_sizes"]
+    if not isinstance(hidden, list) or not hidden or not all(count(h) for h in hidden):
+        raise ValueError(f"{cfg_path}: {what}'hidden_sizes' must be a list of ints >= 1; got {hidden!r}")
+    domain = config.get("domain")
+    if domain in TASKS and "obs_dim" in config:
+        spec = task_spec(domain, TASKS[domain][0])
+        if (config["obs_dim"], config["action_dim"]) != (spec.obs_dim, spec.action_dim):
+            raise ValueError(
+                f"{cfg_path}: a {domain} expert has obs_dim {spec.obs_dim} and action_dim {spec.action_dim}; "
+                f"this one says {config['obs_dim']} and {config['action_dim']}"
+            )
+
+
 class ExpertActor:
     """A deterministic TD3 actor as a policy over numpy observations (float32 actions in [-1, 1]):
     flat task observations, or the Dict observations of the maskdp goal, multigoal and prompt
@@ -107,12 +131,14 @@ class ExpertActor:
         for key in ("obs_dim", "action_dim", "hidden_sizes"):
             if key not in config:
                 raise ValueError(f"{cfg_path} lacks {key!r}")
+        check_sizes(cfg_path, config)
         actor = load_actor_weights(path / weights, config["obs_dim"], config["action_dim"], config["hidden_sizes"])
         righting = None  # a snapshot is the first actor's alone, as it was trained
         if config.get("righting") is not None and weights == WEIGHTS_FILE:
             r = config["righting"]
             if not isinstance(r, dict) or "hidden_sizes" not in r:
                 raise ValueError(f"{cfg_path}: 'righting' must be an object with {list(RIGHTING_KEYS)}; got {r!r}")
+            check_sizes(cfg_path, {"hidden_sizes": r["hidden_sizes"]}, "righting ")
             dims = config["obs_dim"], config["action_dim"]
             righting = load_actor_weights(path / RIGHTING_FILE, *dims, r["hidden_sizes"])
         return cls(actor, config, righting)
@@ -123,8 +149,9 @@ class ExpertActor:
             return self.config["domain"], self.config["task"]
         return None
 
-    def reset(self) -> None:
-        """The policy is memoryless; nothing to reset."""
+    def reset(self, env_ids=None) -> None:
+        """The policy is memoryless: nothing to reset, for every env or the given ones (the
+        zoo policies' signature)."""
 
     @torch.inference_mode()
     def act(self, obs) -> np.ndarray:
@@ -149,6 +176,8 @@ class ExpertActor:
 
     __call__ = act
 
-    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True):
-        """SB3-style: returns (action, state); the policy is deterministic and stateless."""
+    def predict(self, obs, state=None, episode_start=None, deterministic: bool = True, kind=None):
+        """SB3-style: returns (action, state); the policy is deterministic and stateless, so
+        `episode_start` changes nothing and `kind` (the zoo policies' env kind) is not read:
+        any maskdp env's "observation", or a flat one, is acted on."""
         return self.act(obs), state

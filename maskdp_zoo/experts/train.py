@@ -31,7 +31,6 @@ SIGTERM/SIGINT make the loop write a checkpoint before it exits.
 
 from __future__ import annotations
 
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -47,6 +46,7 @@ from maskdp_zoo.experts.rnd import RND
 from maskdp_zoo.experts.runs import already_done, checkpoint, export_meta, record_session, start
 from maskdp_zoo.experts.td3 import NStepReplay, TD3Agent
 from maskdp_zoo.fileio import append_csv
+from maskdp_zoo.signals import SignalFlag
 
 EVAL_COLUMNS = ["step", "wall_time_s", "mean_return", "std_return"]
 METRIC_COLUMNS = ["step", "wall_time_s", "steps_per_s", "critic_loss", "actor_loss", "q_mean"]
@@ -277,7 +277,7 @@ def train(
             collector.step(explore(collector.obs))
         collector.refilling = False
 
-    signals = _SignalFlag(handle_signals)
+    signals = SignalFlag(handle_signals)
     session_start = time.time()
 
     def wall() -> float:
@@ -387,21 +387,3 @@ def train(
             f"{final_returns.mean():.1f} ± {final_returns.std():.1f}  ({wall():.0f} s of training)"
         )
     return TrainResult(agent, state.step, collector.episodes, wall(), stopped, state.last_eval, final_returns)
-
-
-class _SignalFlag:
-    """With `active`, SIGTERM and SIGINT set `caught` instead of stopping the process, so the
-    loop can write a checkpoint first; `restore` puts the old handlers back."""
-
-    def __init__(self, active: bool):
-        self.caught, self._old = None, {}
-        if active:
-            for s in (signal.SIGTERM, signal.SIGINT):
-                self._old[s] = signal.signal(s, self._catch)
-
-    def _catch(self, signum, frame) -> None:
-        self.caught = signum
-
-    def restore(self) -> None:
-        for s, handler in self._old.items():
-            signal.signal(s, handler)

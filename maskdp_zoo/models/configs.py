@@ -11,8 +11,14 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 import typing
 from dataclasses import dataclass
+
+import numpy as np
+
+from maskdp_envs.tasks import TASKS, task_spec
 
 MASK_RATIOS = (0.15, 0.35, 0.55, 0.75, 0.95)
 
@@ -87,6 +93,13 @@ class ModelConfig:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} must be a multiple of heads {self.heads}")
+        if self.domain in TASKS and self.obs_dim and self.action_dim:  # a known domain: its sizes
+            spec = task_spec(self.domain, TASKS[self.domain][0])
+            if (self.obs_dim, self.action_dim) != (spec.obs_dim, spec.action_dim):
+                raise ValueError(
+                    f"a {self.domain} model has {spec.obs_dim} observation and {spec.action_dim} action dims; "
+                    f"this config says obs_dim={self.obs_dim}, action_dim={self.action_dim} (another domain's sizes?)"
+                )
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -192,12 +205,16 @@ class MaskDPConfig(ModelConfig):
     loss: str = "total"  # MSE over every token (the paper), or "masked": over the masked tokens only
 
     def __post_init__(self):
-        if isinstance(self.mask_ratios, list):
-            self.mask_ratios = tuple(self.mask_ratios)
+        ratios = self.mask_ratios
+        if isinstance(ratios, (list, tuple, np.ndarray)):  # a list or array of numbers: plain floats
+            flat = ratios.tolist() if isinstance(ratios, np.ndarray) else list(ratios)
+            if not all(isinstance(r, numbers.Real) and not isinstance(r, bool) for r in flat):
+                raise ValueError(f"mask_ratios must be a flat list of fractions in [0, 1); got {ratios!r}")
+            self.mask_ratios = tuple(float(r) for r in flat)
         super().__post_init__()
         if self.loss not in LOSSES:
             raise ValueError(f"loss must be one of {list(LOSSES)}; got {self.loss!r}")
-        if not self.mask_ratios or not all(0.0 <= float(r) < 1.0 for r in self.mask_ratios):
+        if not self.mask_ratios or not all(0.0 <= r < 1.0 for r in self.mask_ratios):
             raise ValueError(f"mask_ratios must be fractions in [0, 1); got {self.mask_ratios}")
 
 
@@ -420,6 +437,32 @@ class TrainConfig:
     log_every: int = 100
     checkpoint_every: int = 1000
     keep_checkpoints: int = 2
+
+    def __post_init__(self):
+        """Each field's type and range, with plain Python numbers kept (numpy ones converted)."""
+        for name in ("steps", "batch_size", "seed", "log_every", "checkpoint_every", "keep_checkpoints"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+                raise ValueError(f"{name} must be an int; got {value!r} ({type(value).__name__})")
+            setattr(self, name, int(value))
+        for name in ("lr", "weight_decay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= float(value) < math.inf:
+                raise ValueError(f"{name} must be a finite number >= 0; got {value!r}")
+            setattr(self, name, float(value))
+        betas = self.betas
+        if not (
+            isinstance(betas, (tuple, list))
+            and len(betas) == 2
+            and all(isinstance(b, numbers.Real) and not isinstance(b, bool) and 0.0 <= b < 1.0 for b in betas)
+        ):
+            raise ValueError(f"betas must be Adam's two decay rates, each in [0, 1); got {betas!r}")
+        self.betas = tuple(float(b) for b in betas)
+        if self.steps < 0 or self.seed < 0:
+            raise ValueError(f"steps and seed must be >= 0; got steps={self.steps}, seed={self.seed}")
+        low = {k: getattr(self, k) for k in ("batch_size", "log_every", "checkpoint_every", "keep_checkpoints")}
+        if min(low.values()) < 1:
+            raise ValueError(f"batch_size, log_every, checkpoint_every and keep_checkpoints must be >= 1; got {low}")
 
     @classmethod
     def paper(cls, **fields) -> "TrainConfig":

@@ -15,6 +15,9 @@ Training (`fit`) only needs `sample_batch` and `forward -> (loss, logs)` from a 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Any, ClassVar
@@ -42,6 +45,7 @@ OBS_SCHEMA = {
 OWN_KEYS = {"goal": "desired_goal", "multigoal": "goals", "prompt": "prompt_observations"}  # what marks each kind
 FREE_SIZES = {"K": "goals", "C": "prompt steps"}
 MAX_STD = 1e6  # states further than this many training standard deviations are refused
+MAX_TIME_LEFT = 1000  # the longest step limit of any task (dm-control's 1000 steps; Jaco's is 250)
 STATE_KEYS = ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations")  # bounded as states
 
 
@@ -153,6 +157,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         if not batched:
             obs = {k: v[None] for k, v in obs.items()}
         n = len(obs["observation"])
+        if n == 0:
+            raise ValueError(f"observation is an empty batch, shape (0, {D}); act needs at least one env's")
         sizes = {"D": D, "A": self.config.action_dim}
         fixed_by = {}  # K and C: any size, set by the first key that has them (named here)
         for key, trailing in OBS_SCHEMA[kind].items():
@@ -180,8 +186,11 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             ok = (np.abs(v - mean) <= limit).all() if k in STATE_KEYS else np.isfinite(v).all()
             if not ok:
                 self._refuse_values(k, v)
-        if "time_left" in obs and (obs["time_left"] < 0).any():
-            raise ValueError(f"observation['time_left'] must be >= 0; got {obs['time_left'].min():g}")
+        if "time_left" in obs and not ((obs["time_left"] >= 0).all() and (obs["time_left"] <= MAX_TIME_LEFT).all()):
+            raise ValueError(
+                f"observation['time_left'] counts steps in [0, {MAX_TIME_LEFT}] (no task runs longer); got "
+                f"{obs['time_left'].min():g} to {obs['time_left'].max():g}"
+            )
         if "prompt_actions" in obs and (np.abs(obs["prompt_actions"]) > 1 + 1e-6).any():
             raise ValueError("observation['prompt_actions'] lies outside the action space [-1, 1]")
         return obs, batched, kind
@@ -331,7 +340,8 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
         return self.act(observation, kind), state
 
     def check_env(self, env) -> None:
-        """Raise a clear error if `env` (a maskdp env, possibly wrapped or vectorised) doesn't fit this checkpoint."""
+        """Raise a clear error if `env` (a maskdp env, possibly wrapped or vectorised) doesn't fit this
+        checkpoint: its observation size, its domain, and its kind (goal, multigoal, prompt or task)."""
         inner = env.envs[0] if hasattr(env, "envs") else env  # a SyncVectorEnv's first sub-env
         spec = getattr(getattr(inner, "unwrapped", inner), "spec_info", None)
         space = getattr(env, "single_observation_space", None) or env.observation_space
@@ -343,15 +353,56 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             )
         if spec is not None and self.config.domain and spec.domain != self.config.domain:
             raise ValueError(f"checkpoint is for domain {self.config.domain!r}; env is {spec.name}")
+        if hasattr(space, "spaces"):  # a Dict env: its keys say its kind, which this policy must act in
+            self.kind_of(dict.fromkeys(space.spaces))
+        elif "task" not in self.supported_kinds:
+            raise ValueError(
+                f"{type(self).__name__} acts in {spoken(self.supported_kinds)} envs, whose observations are "
+                "Dicts; this env's are flat (a plain task env)"
+            )
 
     # ------------------------------------------------------------------ checkpoints
+    def save_pretrained(self, save_directory, *, push_to_hub: bool = False, repo_id: str | None = None, **kwargs):
+        """Hugging Face's `save_pretrained`, safe to call over a good checkpoint: every file is
+        written into a staging folder inside `save_directory` first, and only once all of them
+        are there are they renamed into place (the manifest last), so a save that fails on the
+        way (a full disk, a config that JSON cannot hold, non-finite weights) leaves the folder
+        as it was. Other files in the folder (a card's results, `training.json`) are kept."""
+        target = Path(save_directory)
+        created = not target.exists()
+        target.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=".saving-", dir=target))
+        try:
+            super().save_pretrained(staging, **kwargs)
+            for name in sorted(os.listdir(staging)):
+                if name != hub.MANIFEST_NAME:
+                    os.replace(staging / name, target / name)
+            hub.write_manifest(target)
+        except BaseException:
+            if created:
+                shutil.rmtree(target, ignore_errors=True)
+            raise
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+        if push_to_hub:
+            return self.push_to_hub(repo_id=repo_id or target.name, **kwargs)
+        return None
+
     def _save_pretrained(self, save_directory: Path) -> None:
-        """config.json + model.safetensors (+ the model card README.md), each written atomically."""
+        """config.json + model.safetensors (+ the model card README.md), each written atomically.
+        Weights that are not finite (or that the save dtype cannot hold) are refused."""
         save_directory = Path(save_directory)
         tensors = {
             k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
             for k, v in self.state_dict().items()
         }
+        bad = [k for k, v in tensors.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+        if bad:
+            raise ValueError(
+                f"refusing to save {type(self).__name__}: tensors {bad[:5]}{' ...' if len(bad) > 5 else ''} hold "
+                f"NaN or inf{' in ' + str(self.save_dtype) if self.save_dtype != torch.float32 else ''}; "
+                "a checkpoint's weights must be finite"
+            )
         atomic_write(save_directory / hub.WEIGHTS_NAME, lambda p: save_file(tensors, p, metadata={"format": "pt"}))
         config = self.config.to_dict()
         atomic_write_text(save_directory / hub.CONFIG_NAME, json.dumps(config, indent=2, sort_keys=True) + "\n")

@@ -184,20 +184,31 @@ def load_training_state(
     optimizer: torch.optim.Optimizer,
     rng: np.random.Generator,
     restore_torch_rng: bool = True,
+    check=None,
 ) -> dict[str, Any] | None:
     """Restore model, optimizer, numpy rng (in place) and torch RNG from `run_dir`.
 
-    Returns the checkpoint's JSON dict (step, loss log, ...) or None when there is no checkpoint."""
+    Returns the checkpoint's JSON dict (step, loss log, ...) or None when there is no checkpoint.
+    Everything that can refuse the checkpoint runs before anything is restored: its optimizer,
+    its JSON's fields, and `check(meta)` (the caller's own test, e.g. of the data), so a refused
+    resume leaves the caller's model, optimizer and rngs as they were."""
     found = read_training_state(run_dir)
     if found is None:
         return None
     tensors, meta = found
-    weights = {k[len("model.") :]: v for k, v in tensors.items() if k.startswith("model.")}
-    load_state_strict(model, weights, source=f"checkpoint in {run_dir}")
     if meta.get("optimizer") != type(optimizer).__name__:
         raise ValueError(
             f"checkpoint was trained with {meta.get('optimizer')}; this run uses {type(optimizer).__name__}"
         )
+    lacking = [k for k in ("numpy_rng", "param_groups") if k not in meta] + [
+        k for k in ("rng.torch",) if restore_torch_rng and k not in tensors
+    ]
+    if lacking:
+        raise ValueError(f"the checkpoint at step {meta['step']} in {run_dir} lacks {lacking}; it cannot be resumed")
+    if check is not None:
+        check(meta)
+    weights = {k[len("model.") :]: v for k, v in tensors.items() if k.startswith("model.")}
+    load_state_strict(model, weights, source=f"checkpoint in {run_dir}")
     names = [n for n, _ in model.named_parameters()]
     index = {n: i for i, n in enumerate(names)}
     state: dict[int, dict[str, Any]] = {}

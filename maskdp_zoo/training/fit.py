@@ -16,6 +16,7 @@ from tqdm.auto import tqdm
 
 from maskdp_zoo.fileio import append_csv
 from maskdp_zoo.models.configs import ACTING_FIELDS, REMOVED_FIELDS, TrainConfig
+from maskdp_zoo.signals import SignalFlag
 from maskdp_zoo.threads import runs_on_threads
 from maskdp_zoo.training.checkpoint import (
     STATE_NAME,
@@ -80,7 +81,8 @@ def fit(
     Safety: before the first step the data is checked against the policy (dimensions, finite
     values, actions inside [-1, 1]); a non-finite loss or gradient stops training with a
     FloatingPointError naming the step, before anything of that step is written, so the last
-    good checkpoint survives.
+    good checkpoint survives. With a run_dir (one process), Ctrl-C or SIGTERM lets the step
+    finish, checkpoints it and raises KeyboardInterrupt saying where: the same call resumes.
 
     DDP: if torch.distributed is initialised, or torchrun set RANK/WORLD_SIZE (then the
     group is created here: NCCL on CUDA, gloo on CPU), the policy is wrapped in
@@ -99,11 +101,8 @@ def fit(
         checkpoint_every=checkpoint_every,
         keep_checkpoints=keep_checkpoints,
     )
+    # types and ranges are TrainConfig's own checks
     cfg = dataclasses.replace(config or TrainConfig(), **{k: v for k, v in given.items() if v is not None})
-    if cfg.steps < 0 or min(cfg.batch_size, cfg.log_every, cfg.checkpoint_every, cfg.keep_checkpoints) < 1:
-        raise ValueError(
-            f"need steps >= 0 and batch_size, log_every, checkpoint_every, keep_checkpoints >= 1; got {cfg}"
-        )
     fingerprint = check_dataset(policy, dataset)
     snapshots = {int(s) for s in snapshot_at}
     if any(s < 1 for s in snapshots):
@@ -125,8 +124,11 @@ def fit(
         check_same_config(run_dir, model_config, default_config(policy))  # before the weights are overwritten
     if run_dir is not None and rank == 0 and run_dir.is_dir():
         remove_stale_temporaries(run_dir)
-    meta = load_training_state(run_dir, policy, optimizer, rng) if run_dir is not None and resume else None
-    if meta is not None:
+
+    def resumable(meta: dict) -> None:  # refusals come before the checkpoint is loaded into the policy
+        lacking = [k for k in ("history", "log_accum", "wall_time_s", "train_args") if k not in meta]
+        if lacking:
+            raise ValueError(f"the checkpoint at step {meta['step']} in {run_dir} lacks {lacking}; not a fit run's")
         trained_on = meta.get("data_fingerprint")
         if trained_on is not None and fingerprint is not None and trained_on != fingerprint and not allow_data_change:
             raise ValueError(
@@ -134,6 +136,10 @@ def fit(
                 f"{fingerprint[:12]}...); pass allow_data_change=True to continue it on this data, "
                 "or train in another run_dir"
             )
+
+    resuming = run_dir is not None and resume
+    meta = load_training_state(run_dir, policy, optimizer, rng, check=resumable) if resuming else None
+    if meta is not None:
         step, history, accum, wall = meta["step"], meta["history"], meta["log_accum"], meta["wall_time_s"]
         changed = {k: (meta["train_args"].get(k), v) for k, v in train_args.items() if meta["train_args"].get(k) != v}
         if changed:
@@ -166,6 +172,7 @@ def fit(
     )
     start = time.perf_counter()
     after_step = getattr(policy, "after_optimizer_step", None)
+    signals = SignalFlag(writes and world == 1)  # Ctrl-C or SIGTERM: finish the step, checkpoint, stop
     try:
         while step < cfg.steps:
             batch = _shard(policy.sample_batch(dataset, cfg.batch_size, rng), rank, world, cfg.batch_size, device)
@@ -196,7 +203,7 @@ def fit(
                     for k, v in row.items():
                         if k != "step":
                             writer.add_scalar(f"train/{k}", v, step)
-            if writes and (step % cfg.checkpoint_every == 0 or step == cfg.steps):
+            if writes and (step % cfg.checkpoint_every == 0 or step == cfg.steps or signals.caught is not None):
                 save_training_state(
                     run_dir,
                     step,
@@ -218,12 +225,18 @@ def fit(
                 policy.save_pretrained(run_dir / "snapshots" / f"step-{step:09d}")
             if stop_after is not None and step >= stop_after:
                 break
+            if signals.caught is not None:
+                raise KeyboardInterrupt(
+                    f"stopped by signal {signals.caught} at step {step}, checkpointed in {run_dir}; "
+                    "the same call resumes it"
+                )
         if writes and step >= cfg.steps:
             policy.model_card = training_card(policy, dataset, cfg, history[-1] if history else {}, fingerprint)
             policy.save_pretrained(run_dir / "final")
         if world > 1:
             dist.barrier()
     finally:
+        signals.restore()
         bar.close()
         if writer is not None:
             writer.close()

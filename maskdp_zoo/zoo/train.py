@@ -105,6 +105,7 @@ def train_zoo_model(
         print(f"{name}: {out} already holds this config trained with this recipe on this data; kept (with its card)")
         return out
     run_dir = Path(run_root) / name
+    check_recipe_of_run(run_dir, batch_size=batch_size, lr=lr, seed=seed)
     seeded_init = initial_weights_seeded(run_dir, seed)
     torch.manual_seed(seed)  # the initial weights too depend only on the seed (torch seeds itself randomly)
     policy = POLICY_CLASSES[model_type](cfg)
@@ -155,6 +156,25 @@ def train_zoo_model(
         + "\n",
     )
     return out
+
+
+def check_recipe_of_run(run_dir: Path, **recipe) -> None:
+    """Refuse to continue a run begun with another batch size, learning rate or seed: the
+    export's training.json and card record the recipe, and would claim one the weights were
+    not (or not only) trained with."""
+    state = run_dir / "checkpoint.json"
+    if not state.exists():
+        return
+    try:
+        trained = json.loads(state.read_text())["train_args"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # an unreadable newest state: fit falls back to an older checkpoint or says what is wrong
+    changed = {k: (trained.get(k), v) for k, v in recipe.items() if trained.get(k) != v}
+    if changed:
+        raise ValueError(
+            f"{run_dir} was trained with another recipe (run, this call): {changed}; the export would record "
+            "arguments its weights were not trained with. Use another --run-root, or the run's own arguments"
+        )
 
 
 def initial_weights_seeded(run_dir: Path, seed: int) -> bool:
