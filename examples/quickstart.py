@@ -42,12 +42,14 @@ def main():
     # 2. A vector env: 4 episodes side by side, one batched call per step.
     envs = gym.vector.SyncVectorEnv([lambda: gym.make(env_id) for _ in range(4)])
     obs, _ = envs.reset(seed=0)
-    starts, finished, state = np.ones(4, bool), {}, None
+    starts, ended, finished, state = np.ones(4, bool), np.zeros(4, bool), {}, None
     while len(finished) < 4:
         actions, state = policy.predict(obs, state, episode_start=starts)
         obs, rewards, terminated, truncated, infos = envs.step(actions)
-        starts = terminated | truncated  # these sub-envs reset on the next step (NEXT_STEP autoreset)
-        for k in np.flatnonzero(starts):
+        # Gymnasium's default NEXT_STEP autoreset: a sub-env that ended resets in the step after,
+        # whose observation is its new episode's first (the action in between is ignored)
+        starts, ended = ended, terminated | truncated
+        for k in np.flatnonzero(ended):
             finished.setdefault(int(k), round(float(infos["min_distance"][k]), 3))  # each sub-env's first episode
     print(f"2. vector env, sub-envs seeded 0..3: min distances {[finished[k] for k in range(4)]}")
 

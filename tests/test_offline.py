@@ -447,6 +447,12 @@ def test_finetune_trains_evaluates_resumes_and_exports(exploratory_root, tmp_pat
     assert dtypes == {"torch.float16" if measured["dtype"] == "fp16" else "torch.float32"}
     with pytest.raises(ValueError, match="unknown offline-RL method"):
         finetune("cql", "walker", "walk", 0, recipe, **kw)
+    too_long = FinetuneRecipe(steps=20, batch_size=16, eval_every=10, episodes=2, context=64)
+    with pytest.raises(ValueError, match="context 64 exceeds the 32 steps"):
+        finetune("maskdp", "walker", "walk", 0, too_long, **kw)
+    assert not (tmp_path / "results" / "walker-walk" / "maskdp").exists()  # refused before any record
+    with pytest.raises(ValueError, match="builds on the bundled maskdp-mixed-small-cheetah, which is not bundled"):
+        finetune("maskdp-mixed-decoder", "cheetah", "run", 0, recipe, dataset=counting_dataset(D=17), **kw)
     wider = FinetuneRecipe(steps=20, batch_size=16, eval_every=10, episodes=2, context=3)
     with pytest.raises(ValueError, match="another recipe \\(context 2 there, 3 asked\\)"):
         finetune("scratch", "walker", "walk", 0, wider, **kw)  # one results root never mixes windows

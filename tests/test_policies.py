@@ -139,6 +139,57 @@ def test_inpaint_keeps_known_tokens_and_interpolates_long_queries():
         policy.inpaint(states, actions, np.zeros(T, bool), np.zeros(T, bool))
     with pytest.raises(ValueError, match=r"states \[B, T, 24\]"):
         policy.inpaint(states[:, :5], actions, sm, am)
+    with pytest.raises(ValueError, match="known states lie more than 1e"):
+        policy.inpaint(np.where(sm[:, None], 1e20, states).astype(np.float32), actions, sm, am)
+    with pytest.raises(ValueError, match=r"known actions lie outside the action space \[-1, 1\]"):
+        policy.inpaint(states, actions * 50, sm, am)
+
+
+def test_inpaint_rows_of_other_lengths_get_what_each_gets_alone():
+    """Padded past the trained context or not, each row is inpainted as if it ran alone, and what
+    lies past a row's length is neither read nor allowed to hide that nothing is known in it."""
+    policy = tiny(MaskDP)  # context 16
+    rng = np.random.default_rng(1)
+    T, lengths = 24, np.array([10, 14])
+    states, actions = rng.normal(size=(2, T, 24)).astype(np.float32), rng.uniform(-1, 1, (2, T, 6)).astype(np.float32)
+    sm, am = np.zeros((2, T), bool), np.zeros((2, T), bool)
+    sm[:, [0, 8]] = True
+    sm[0, 20] = True  # past row 0's length: must not count
+    _, a = policy.inpaint(states, actions, sm, am, length=lengths)
+    for r, n in enumerate(lengths):
+        _, alone = policy.inpaint(states[r, :n], actions[r, :n], sm[r, :n], am[r, :n])
+        np.testing.assert_allclose(a[r, :n], alone, atol=1e-5)
+    only_past = np.zeros((2, T), bool)
+    only_past[:, 20] = True
+    with pytest.raises(ValueError, match=r"at least one known state or action \(within its length\)"):
+        policy.inpaint(states, actions, only_past, am, length=lengths)
+    for bad in ([0, 3], [3, 99], [3], 3.5):
+        with pytest.raises(ValueError, match="length"):
+            policy.inpaint(states, actions, sm, am, length=bad)
+
+
+def test_reset_takes_env_indices_or_a_bool_mask():
+    policy = tiny(MaskDP)
+    for i in range(3):
+        policy._memory_of(i, None)
+    policy.reset(np.array([False, False, True]))  # the envs that just finished
+    assert sorted(policy._memory) == [0, 1]
+    policy.reset([0])
+    assert sorted(policy._memory) == [1]
+    for bad in (-1, [0.5], "a"):
+        with pytest.raises(ValueError, match="env_ids must be env indices"):
+            policy.reset(bad)
+
+
+def test_maskdp_prompted_with_no_steps_continues_from_the_current_state():
+    policy = tiny(MaskDP)
+    obs = {
+        "observation": np.zeros(24, np.float32),
+        "prompt_observations": np.zeros((0, 24), np.float32),
+        "prompt_actions": np.zeros((0, 6), np.float32),
+        "time_left": np.array([60.0], np.float32),
+    }
+    assert policy.act(obs).shape == (6,)
 
 
 @pytest.mark.parametrize("cls", [MaskDP, GoalMLP, GoalGPT, GPT])
@@ -432,9 +483,11 @@ def test_query_builders_are_pure_functions_of_what_the_env_shows():
     history = ((np.zeros(3, np.float32), np.ones(2, np.float32)),)
     shown = goal_query(state, goals[:1], [3], action_dim=2, slack=0, context=8, history=history)
     assert (shown.first, shown.end) == (1, 4) and shown.action_mask.tolist() == [True, False, False, False, False]
-    p = prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 100.0, context=8)
+    p = prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 100.0, context=8, action_dim=2)
     assert (p.first, p.end, len(p)) == (2, 8, 8) and p.state_mask[:3].all() and not p.state_mask[3:].any()
-    assert prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 1.0, context=8).end == 4  # the episode ends
+    assert (
+        prompt_query(state, np.zeros((2, 3)), np.ones((2, 2)), 1.0, context=8, action_dim=2).end == 4
+    )  # the episode ends
     before = state.copy()
     goal_query(state, goals, [4, 6], action_dim=2, slack=0, context=8)
     assert np.array_equal(state, before)  # inputs are not changed

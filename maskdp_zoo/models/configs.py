@@ -380,7 +380,7 @@ _PRESETS = {
             multigoal_slack=5,
             goal_history=16,
         ),
-        "goal-mlp": dict(width=1024, depth=5, context=64, multigoal_slack=5),
+        "goal-mlp": dict(width=1024, depth=4, context=64, multigoal_slack=5),  # + the output: 5 linear layers
         "goal-gpt": dict(width=256, context=64, depth=5, heads=4, multigoal_slack=5),
         "gpt": dict(width=256, context=64, depth=5, heads=4),
         "offline-td3": dict(width=256, context=1, depth=3, heads=4),  # MaskDP's paper encoder

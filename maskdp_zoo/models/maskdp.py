@@ -81,8 +81,8 @@ class MaskDPModel(nn.Module):
         `lengths` [B] (tokens that exist in each row of a padded batch), each row gets the
         rows of its own length, [B, L, W], so a row longer than 2T is interpolated to its own
         length, as if it ran alone."""
-        if lengths is None or int(lengths.max()) <= self.pos_table.shape[0] or bool((lengths == L).all()):
-            return positions(self.pos_table, L)
+        if lengths is None or L <= self.pos_table.shape[0] or bool((lengths == L).all()):
+            return positions(self.pos_table, L)  # every row's own rows: the table's first ones, or all stretched alike
         out = torch.zeros(len(lengths), L, self.pos_table.shape[1], dtype=self.pos_table.dtype)
         for n in torch.unique(lengths).tolist():
             out[lengths == n, :n] = positions(self.pos_table, n)
@@ -202,11 +202,12 @@ class MaskDPModel(nn.Module):
         encoder); `length` [B] (optional) = steps that exist in each row.
         Returns the predicted states and actions, [B, T, D] and [B, T, A]; with
         `read_actions` [B], only the action at that step of each row: (None, [B, A])."""
+        valid = None
+        if length is not None:  # steps past a row's length do not exist: nothing there is visible
+            step_ok = torch.arange(states.shape[1], device=states.device)[None] < length[:, None]
+            valid = interleave(step_ok[..., None], step_ok[..., None])[..., 0]
+            state_mask, action_mask = state_mask & step_ok, action_mask & step_ok
         states = torch.where(state_mask[..., None], states, torch.zeros_like(states))
         actions = torch.where(action_mask[..., None], actions, torch.zeros_like(actions))
         visible = interleave(state_mask[..., None], action_mask[..., None])[..., 0]
-        valid = None
-        if length is not None:
-            step_ok = torch.arange(states.shape[1], device=states.device)[None] < length[:, None]
-            valid = interleave(step_ok[..., None], step_ok[..., None])[..., 0]
         return self.forward(states, actions, visible, valid, read_actions)

@@ -49,6 +49,16 @@ MAX_TIME_LEFT = 1000  # the longest step limit of any task (dm-control's 1000 st
 STATE_KEYS = ("observation", "desired_goal", "achieved_goal", "goals", "prompt_observations")  # bounded as states
 
 
+def env_indices(env_ids) -> list[int]:
+    """`reset`'s env_ids as env indices: ints >= 0, or a bool mask (its True entries)."""
+    ids = np.atleast_1d(np.asarray(env_ids))
+    if ids.dtype == bool:
+        return np.flatnonzero(ids).tolist()
+    if ids.ndim != 1 or (ids.size and (ids.dtype.kind not in "iu" or ids.min() < 0)):
+        raise ValueError(f"env_ids must be env indices (ints >= 0) or a bool mask, one per env; got {env_ids!r}")
+    return ids.tolist()
+
+
 def spoken(items, last: str = "and") -> str:
     """("goal", "multigoal", "prompt") -> "goal, multigoal and prompt"."""
     items = list(items)
@@ -113,12 +123,13 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
 
     # ------------------------------------------------------------------ acting
     def reset(self, env_ids=None) -> None:
-        """Forget plans and histories: of every env, or of the given env indices."""
+        """Forget plans and histories: of every env, of the given env indices, or of the envs a
+        bool array marks (one bool per env, as `terminated | truncated`)."""
         if env_ids is None:
             self._memory.clear()
         else:
-            for i in np.atleast_1d(env_ids):
-                self._memory.pop(int(i), None)
+            for i in env_indices(env_ids):
+                self._memory.pop(i, None)
 
     def _check_obs(self, observation, kind: str | None = None) -> tuple[dict[str, np.ndarray], bool, str]:
         """Validate an env observation; return it as a batch dict, whether it was batched, and the

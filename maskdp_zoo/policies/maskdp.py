@@ -22,7 +22,7 @@ import torch
 
 from maskdp_zoo.models.configs import ACTING_FIELDS, MaskDPConfig
 from maskdp_zoo.models.maskdp import MaskDPModel
-from maskdp_zoo.policies.base import Policy, to_tensor
+from maskdp_zoo.policies.base import MAX_STD, Policy, to_tensor
 from maskdp_zoo.policies.memory import EnvMemory
 from maskdp_zoo.policies.queries import Batch, Query, goal_batch, goal_query, history_room, pack_queries, prompt_query
 
@@ -82,15 +82,37 @@ class MaskDP(Policy):
             )
         if state_mask.shape != (B, T) or action_mask.shape != (B, T):
             raise ValueError(f"masks must be [B, T] = {(B, T)}; got {state_mask.shape} and {action_mask.shape}")
+        if length is not None:  # the steps past a row's length do not exist: nothing there is known
+            length = self._check_length(length, B, T, single)
+            exists = np.arange(T)[None] < length[:, None]
+            state_mask, action_mask = state_mask & exists, action_mask & exists
         if not (state_mask.any(1) | action_mask.any(1)).all():
-            raise ValueError("every row needs at least one known state or action to inpaint from")
+            raise ValueError("every row needs at least one known state or action (within its length) to inpaint from")
         for name, x, m in (("states", states, state_mask), ("actions", actions, action_mask)):
             if not np.all(np.isfinite(x[m])):
                 raise ValueError(f"known {name} contain NaN or inf")
+        mean, _, limit = self._state_stats()
+        if not (np.abs(states - mean) <= limit)[state_mask].all():
+            raise ValueError(f"known states lie more than {MAX_STD:.0e} standard deviations from the training data")
+        if (np.abs(actions[action_mask]) > 1 + 1e-6).any():
+            raise ValueError("known actions lie outside the action space [-1, 1]")
         pred_s, pred_a = self._model_inpaint(states, actions, state_mask, action_mask, length)
         out_s = np.where(state_mask[..., None], states, self.unnormalize(pred_s).numpy())
         out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
         return (out_s[0], out_a[0]) if single else (out_s, out_a)
+
+    @staticmethod
+    def _check_length(length, B: int, T: int, single: bool) -> np.ndarray:
+        """`inpaint`'s length: steps that exist in each row, ints in [1, T], one per row (or one
+        int for a single trajectory)."""
+        raw = np.asarray(length)
+        want = "an int" if single else f"one int per row, shape ({B},)"
+        if raw.dtype.kind not in "iu" or raw.shape not in (((), (1,)) if single else ((B,),)):
+            raise ValueError(f"length must be {want} in [1, {T}]; got {length!r}")
+        raw = raw.reshape(B)
+        if (raw < 1).any() or (raw > T).any():
+            raise ValueError(f"length counts the steps that exist, in [1, {T}]; got {raw.tolist()}")
+        return raw
 
     def _model_inpaint(self, states, actions, state_mask, action_mask, length, read_actions=None):
         """The model's inpainting on checked numpy inputs (states in the simulator's units), in
@@ -126,7 +148,14 @@ class MaskDP(Policy):
                 mem.states, mem.actions = list(obs["prompt_observations"][i]), list(obs["prompt_actions"][i])
                 mem.started = True
             tl = obs["time_left"][i][0]
-            return prompt_query(obs["observation"][i], mem.states, mem.actions, tl, context=self.config.context)
+            return prompt_query(
+                obs["observation"][i],
+                mem.states,
+                mem.actions,
+                tl,
+                context=self.config.context,
+                action_dim=self.config.action_dim,
+            )
         goals, tl, (hs, ha) = self._goal_inputs(kind, obs, i, mem)
         return self.goal_query(obs["observation"][i], goals, tl, self._slack(kind), tuple(zip(hs, ha)))
 

@@ -28,7 +28,7 @@ from torch.func import functional_call
 
 from maskdp_zoo.models import actor_critic
 from maskdp_zoo.models.configs import OfflineTD3Config
-from maskdp_zoo.policies.base import MAX_STD, OBS_SCHEMA, Policy
+from maskdp_zoo.policies.base import MAX_STD, OBS_SCHEMA, Policy, env_indices
 from maskdp_zoo.task_observation import task_state
 
 
@@ -260,9 +260,9 @@ class OfflineTD3(Policy):
             self._windows.clear()
             self._taken.clear()
         else:
-            for i in np.atleast_1d(env_ids):
-                self._windows.pop(int(i), None)
-                self._taken.pop(int(i), None)
+            for i in env_indices(env_ids):
+                self._windows.pop(i, None)
+                self._taken.pop(i, None)
 
     @torch.inference_mode()
     def act(self, observation, kind: str | None = None) -> np.ndarray:

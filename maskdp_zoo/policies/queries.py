@@ -140,15 +140,17 @@ def history_room(context: int, time_left) -> int:
     return max(context - 2 - max(int(min(time_left)), 1), 0)
 
 
-def prompt_query(state: np.ndarray, prompt_states, prompt_actions, time_left: float, *, context: int) -> Query:
+def prompt_query(
+    state: np.ndarray, prompt_states, prompt_actions, time_left: float, *, context: int, action_dim: int
+) -> Query:
     """Continue the behaviour of the C (state, action) pairs shown: they fill steps 0 .. C-1, the
     current state step C, and the future (up to the context, or to the episode's end) is masked.
-    The whole predicted future is the plan."""
+    The whole predicted future is the plan. With C = 0 the current state alone is shown."""
     C = len(prompt_states)
     length = max(C + 2, min(context, C + 1 + int(time_left)))
-    A = np.asarray(prompt_actions).shape[-1]
-    q = Query.empty(length, len(state), A)
-    q.states[:C], q.actions[:C] = prompt_states, prompt_actions
+    q = Query.empty(length, len(state), action_dim)
+    if C:
+        q.states[:C], q.actions[:C] = prompt_states, prompt_actions
     q.state_mask[: C + 1], q.action_mask[:C] = True, True
     q.states[C] = state
     q.first, q.end = C, length

@@ -153,9 +153,17 @@ def make_policy(method: str, domain: str, task: str, context: int = FinetuneReci
 
 
 def _bundled(name: str) -> Path:
-    from maskdp_zoo.hub import bundled_dir
+    """The config.json of the bundled model a method builds on (a clear error where that
+    model is not bundled, e.g. the mixed-data MaskDP outside walker)."""
+    from maskdp_zoo.hub import bundled_dir, bundled_names
 
-    return bundled_dir() / name / "config.json"
+    path = bundled_dir() / name / "config.json"
+    if not path.is_file():
+        raise ValueError(
+            f"this method builds on the bundled {name}, which is not bundled; "
+            f"bundled MaskDP models: {[n for n in bundled_names() if n.startswith('maskdp')]}"
+        )
+    return path
 
 
 RECIPE_FILE = "recipe.json"
@@ -246,11 +254,11 @@ def finetune(
         dataset, meta = load_data(domain, task, data_root)
     else:
         meta = read_metadata(dataset_dir(domain, task, "exploratory", data_root))
+    policy = make_policy(method, domain, task, recipe.context, seed)  # before anything is written
     if meta:  # the data these results are measured on, kept beside them (and never mixed)
         record_data(results_root, domain, task, meta)
     csv.parent.mkdir(parents=True, exist_ok=True)  # the data is there: this root now holds this recipe
     atomic_write_text(csv.parent / RECIPE_FILE, json.dumps(defining(method, recipe), indent=1) + "\n")
-    policy = make_policy(method, domain, task, recipe.context, seed)
     policy.fit(
         dataset,
         steps=recipe.steps,
