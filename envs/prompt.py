@@ -27,8 +27,8 @@ class PromptEnv(SuiteEnv):
     optionally with "domain" (where the start state came from; another domain is refused).
 
     info: return (task reward summed so far), step, index, horizon, physics and, when the
-    suite holds it for this horizon, reference_return (the expert data's return over the
-    same window).
+    suite holds it for this horizon, reference_return (the suite's reference over the same
+    steps: in the bundled suites, the deterministic expert's return from the same start).
     """
 
     kind = "prompt"

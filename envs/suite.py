@@ -7,7 +7,9 @@ A suite is one `.npz` file (loaded with `allow_pickle=False`) holding arrays plu
 - ``goal``: start index uniform in [0, 900), goal T in [15, 20) steps later, budget T + 3;
 - ``multigoal``: goals at offsets 12, 24, 36, 48, 60 after the start, budget offset + 5;
 - ``prompt``: start index uniform in [100, 850), the C steps before it as the prompt, and the
-  episode's own return over the next 20 / 40 / 60 steps as the reference.
+  episode's own return over the next 20 / 40 / 60 steps as the reference. `maskdp-zoo suites`
+  (which built the bundled suites) then makes the deterministic expert's return from the same
+  start the reference, and keeps the episode's own as ``data_return``.
 
 Jaco's episodes last 250 steps, so its starts are drawn from [0, 200) (goal), [0, 180)
 (multigoal) and [20, 180) (prompt) instead (`START_RANGES`); offsets and horizons are the same.

@@ -57,6 +57,53 @@ def test_harness_takes_act_only_and_callable_policies(suite_paths):
     assert len(run_suite(gpt, "walker", "walk", "goal", suite=path, num_envs=5, progress=False)["entries"]) == 8
 
 
+class Stateful:
+    """A third-party policy with act() and reset(): acts on how many steps it has seen."""
+
+    def __init__(self):
+        self.seen, self.resets = 0, 0
+
+    def reset(self):
+        self.seen, self.resets = 0, self.resets + 1
+
+    def act(self, obs):
+        self.seen += 1
+        shape = (len(obs["observation"]), 6) if np.ndim(obs["observation"]) == 2 else (6,)
+        return np.full(shape, np.sin(self.seen), np.float32)
+
+
+def test_an_act_only_policy_is_reset_at_each_episode_start(suite_paths):
+    path = suite_paths[("walker", "walk", "goal")]
+    policy = Stateful()
+    run = run_suite(policy, "walker", "walk", "goal", suite=path, num_envs=1, limit=3, progress=False)
+    env = gym.make("maskdp/walker-walk-goal-v0", suite=path)
+    assert [e["min_distance"] for e in run["entries"]] == [
+        i["min_distance"] for i in run_sequential(Stateful(), env, range(3))
+    ]
+    assert policy.resets == 4  # once before, once per episode start (the last, after the final entry, acts no more)
+    with pytest.raises(ValueError, match=r"reset\(\) takes no env ids.*num_envs=1"):
+        run_suite(Stateful(), "walker", "walk", "goal", suite=path, num_envs=2, limit=3, progress=False)
+
+
+def test_seeds_are_distinct_their_order_does_not_matter_and_num_envs_is_recorded(suite_paths):
+    from maskdp_zoo.evaluation import evaluate
+
+    kw = dict(limit=2, num_envs=2, progress=False)
+    a = evaluate(RandomPolicy(6, seed=0), "walker-stand", "goal", seeds=(0, 1), **kw)
+    b = evaluate(RandomPolicy(6, seed=0), "walker-stand", "goal", seeds=(1, 0), **kw)
+    assert a["seeds"] == b["seeds"] == [0, 1] and a["num_envs"] == 2
+    with pytest.raises(ValueError, match="seeds must be distinct"):
+        evaluate(RandomPolicy(6), "walker-stand", "goal", seeds=(0, 0), **kw)
+
+
+def test_a_prompt_horizon_without_references_warns(suite_paths):
+    from maskdp_zoo.evaluation import evaluate
+
+    with pytest.warns(UserWarning, match="holds no expert reference at horizon 30"):
+        out = evaluate(RandomPolicy(6), "walker-walk", "prompt", seeds=(0,), limit=1, horizon=30, progress=False)
+    assert out["intervals"] is None
+
+
 def test_start_and_limit_pick_a_slice_of_the_suite(suite_paths):
     path = suite_paths[("walker", "walk", "goal")]
     zero = lambda obs: np.zeros((len(obs["observation"]), 6), np.float32)  # noqa: E731
@@ -178,8 +225,14 @@ def test_comparison_tables_bold_the_best_learned_method_and_check_the_targets():
     text = markdown(results)
     assert "| walker-walk | **1.00 ± 0.00** | 2.00 ± 0.00 | 3.00 ± 0.00 | 0.10 ± 0.00 |" in text  # random never bold
     assert "| walker-run | 4.00 ± 0.00 | **2.00 ± 0.00** | 3.00 ± 0.00 | 9.00 ± 0.00 |" in text
-    assert "single-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 1 of 2 tasks: walker-walk" in text
-    assert "multi-goal: MaskDP (closed) is below both Goal-MLP and Goal-GPT in 0 of 1 domains (target" in text
+    assert (
+        "single-goal: MaskDP (closed)'s mean over suite seeds is below both Goal-MLP's and Goal-GPT's "
+        "in 1 of 2 tasks: walker-walk" in text
+    )
+    assert (
+        "multi-goal: MaskDP (closed)'s mean over suite seeds is below both Goal-MLP's and Goal-GPT's "
+        "in 0 of 1 domains (target" in text
+    )
     assert "walker, mean over its tasks: MaskDP (closed) 2.500, Goal-MLP 2.000, Goal-GPT 3.000" in text
     assert "skill prompting" not in text  # no prompt results, no prompt target line
 
@@ -277,6 +330,8 @@ def test_prompt_ratios_leave_out_entries_where_the_expert_earned_nothing():
     ]
     np.testing.assert_allclose(entry_scores("prompt", entries), [0.8, 1.0 / (MIN_REFERENCE_PER_STEP * h)])
     assert entry_scores("prompt", entries[1:2]) is None  # no entry with a defined ratio
+    zero = {"return": 0.0, "reference_return": 0.0, "horizon": h}  # left out like 1e-127, not the whole seed
+    np.testing.assert_allclose(entry_scores("prompt", [*entries, zero]), entry_scores("prompt", entries))
     assert entry_scores("prompt", [{"return": 1.0, "horizon": h}]) is None  # the suite holds no reference
     # the seed summary stays the ratio of means over every entry
     assert score("prompt", entries)["ratio"] == pytest.approx(np.mean([10.0, 0.5, 1.0]) / np.mean([12.5, 1e-127, 0.02]))

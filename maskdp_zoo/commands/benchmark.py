@@ -60,9 +60,12 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
+    from maskdp_zoo.evaluation.harness import check_seeds
     from maskdp_zoo.evaluation.report import write
     from maskdp_zoo.fileio import atomic_write_text
     from maskdp_zoo.zoo.benchmark import run_benchmark
+
+    args.seeds = check_seeds(args.seeds)  # distinct: a repeated seed would count its episodes twice
 
     check_writable_dir(args.out, "--out")
     seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)

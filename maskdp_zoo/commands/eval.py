@@ -98,9 +98,11 @@ def run(args) -> int:
     import torch
     from tqdm.auto import tqdm
 
-    from maskdp_zoo.evaluation.harness import combine_seeds
+    from maskdp_zoo.evaluation.harness import check_seeds, combine_seeds
     from maskdp_zoo.evaluation.report import markdown, write
     from maskdp_zoo.workers import run_tasks
+
+    args.seeds = check_seeds(args.seeds)  # distinct: a repeated seed would count its episodes twice
 
     if args.threads:
         torch.set_num_threads(args.threads)

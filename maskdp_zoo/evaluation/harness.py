@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import inspect
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -41,16 +42,41 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, shape).astype(np.float32)
 
 
-def _step_fn(policy: Any, kind: str):
+def _step_fn(policy: Any, kind: str, num_envs: int):
+    """The harness's call per step, (observations, episode starts) -> actions. `predict` gets
+    the starts (SB3's episode_start); a policy with `act` and `reset` is reset where episodes
+    start: `reset(env_ids)` if it takes them, else `reset()`, which only one env can use."""
     if hasattr(policy, "predict"):
         if "kind" in inspect.signature(policy.predict).parameters:  # a zoo policy: say which env this is
             return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True, kind=kind)[0]
         return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True)[0]
-    if hasattr(policy, "act"):
+    if not hasattr(policy, "act"):
+        if callable(policy):
+            return lambda obs, starts: policy(obs)
+        raise TypeError(f"policy must have predict() or act(), or be callable; got {type(policy).__name__}")
+    reset = getattr(policy, "reset", None)
+    if reset is None:
         return lambda obs, starts: policy.act(obs)
-    if callable(policy):
-        return lambda obs, starts: policy(obs)
-    raise TypeError(f"policy must have predict() or act(), or be callable; got {type(policy).__name__}")
+    if inspect.signature(reset).parameters:  # reset(env_ids)
+
+        def step(obs, starts):
+            if starts.any():
+                reset(np.flatnonzero(starts))
+            return policy.act(obs)
+
+        return step
+    if num_envs > 1:
+        raise ValueError(
+            f"{type(policy).__name__}.reset() takes no env ids, so it cannot start one env's episode among "
+            f"{num_envs}; evaluate it with num_envs=1, or give it reset(env_ids) or predict(episode_start=...)"
+        )
+
+    def step_one(obs, starts):
+        if starts[0]:
+            reset()
+        return policy.act(obs)
+
+    return step_one
 
 
 def run_suite(
@@ -88,9 +114,9 @@ def run_suite(
     envs = [gym.make(env_id, order=orders[k], **kwargs) for k in range(num_envs)]
     if hasattr(policy, "check_env"):
         policy.check_env(envs[0])
+    step = _step_fn(policy, kind, num_envs)
     if hasattr(policy, "reset"):
         policy.reset()
-    step = _step_fn(policy, kind)
     remaining = np.array([len(o) for o in orders])
     results: dict[int, dict] = {}
     latest = [env.reset(seed=seed + k)[0] for k, env in enumerate(envs)]  # each env's observation
@@ -218,7 +244,7 @@ def entry_scores(kind: str, entries: list[dict]) -> np.ndarray | None:
         return np.array([e["min_distance"] for e in entries])
     if kind == "multigoal":
         return np.array([np.mean(e["min_distances"]) for e in entries])
-    if not all("reference_return" in e and e["reference_return"] > 0 for e in entries):
+    if not all("reference_return" in e for e in entries):
         return None
     scores = np.array([e["return"] / e["reference_return"] for e in entries if defined_ratio(e)])
     return scores if scores.size else None
@@ -253,7 +279,11 @@ def check_seeds(seeds) -> list:
     seeds = list(seeds) if not isinstance(seeds, (int, np.integer)) else [seeds]
     if not seeds or not all(_is_int(s) and s >= 0 for s in seeds):
         raise ValueError(f"seeds must be one or more integers >= 0 (suite seeds); got {seeds!r}")
-    return seeds
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(
+            f"seeds must be distinct suite seeds (a repeated one would count its episodes twice); got {seeds}"
+        )
+    return sorted(int(s) for s in seeds)  # the order they are given in does not move an interval
 
 
 def evaluate_seed(
@@ -278,6 +308,12 @@ def evaluate_seed(
     )
     scores = entry_scores(kind, run["entries"])
     prompt_ratios = kind == "prompt" and all("reference_return" in e for e in run["entries"])
+    if kind == "prompt" and not prompt_ratios:
+        warnings.warn(
+            f"the {task} prompt suite (seed {seed}) holds no expert reference at horizon {horizon}, so the return "
+            "ratio is not scored; the bundled suites have references at 20, 40 and 60 steps",
+            stacklevel=2,
+        )
     return {
         "task": task,
         "kind": kind,
@@ -285,6 +321,7 @@ def evaluate_seed(
         "seeds": [int(seed)],
         "limit": limit,
         "start": int(start),
+        "num_envs": int(num_envs),
         "per_seed": {
             int(seed): {
                 **score(kind, run["entries"]),
@@ -305,10 +342,14 @@ def combine_seeds(runs: list[dict]) -> dict:
     """`evaluate_seed` results of one evaluation over several seeds, in seed order, as
     `evaluate` returns them: mean ± std over the seeds, and the IQM and mean over every
     (seed, entry) score with 95% stratified-bootstrap intervals."""
+    runs = sorted(runs, key=lambda r: r["seeds"][0])
     first = runs[0]
-    fields = ("task", "kind", "horizon", "limit", "start")
-    if any(tuple(r[k] for k in fields) != tuple(first[k] for k in fields) for r in runs):
-        raise ValueError("combine_seeds takes the seeds of one evaluation (one task, kind, horizon and slice)")
+    fields = ("task", "kind", "horizon", "limit", "start", "num_envs")
+    if any(tuple(r.get(k) for k in fields) != tuple(first.get(k) for k in fields) for r in runs):
+        raise ValueError(
+            "combine_seeds takes the seeds of one evaluation (one task, kind, horizon, slice and num_envs)"
+        )
+    check_seeds([r["seeds"][0] for r in runs])
     seeds = [r["seeds"][0] for r in runs]
     per_seed = {s: r["per_seed"][s] for s, r in zip(seeds, runs)}
     keys = [k for k, v in per_seed[seeds[0]].items() if isinstance(v, (float, list)) and k != "seconds"]
@@ -323,6 +364,7 @@ def combine_seeds(runs: list[dict]) -> dict:
         "seeds": seeds,
         "limit": first["limit"],
         "start": first["start"],
+        "num_envs": first.get("num_envs"),
         "per_seed": per_seed,
         "summary": summary,
         "intervals": interval_summary(strata) if scored else None,

@@ -71,9 +71,11 @@ def interval_table(results: list[dict]) -> str:
         mean = f"{iv['mean']['value']:.2f} [{iv['mean']['ci95'][0]:.2f}, {iv['mean']['ci95'][1]:.2f}]"
         extra = f" {fmt(r['summary'], key)} |" if several else ""
         lines.append(f"| {r['kind']} | {task} | {r['method']} | {cell(r, key)} | {mean} |{extra}")
+    counts = sorted({r["intervals"]["scores"] for r in rows})  # rows may differ (undefined prompt ratios)
+    count = str(counts[0]) if len(counts) == 1 else f"{counts[0]}-{counts[-1]}"
     lines += [
         "",
-        f"{rows[0]['intervals']['scores']} scores per row (suite seeds x entries); "
+        f"{count} scores per row (suite seeds x entries); "
         f"{rows[0]['intervals']['bootstrap']['reps']} bootstrap resamples, seed "
         f"{rows[0]['intervals']['bootstrap']['seed']}, stratified by suite seed.",
         "",
@@ -146,7 +148,7 @@ def _wide(rows: list[dict], key: str, lower_is_better: bool, group=lambda r: (r[
             if m not in by_method:
                 row.append("–")
                 continue
-            text = cell(by_method[m], key)
+            text = cell(by_method[m], key, digits=3 if key == "ratio" else 2)  # ratios near 1 need 3 digits
             row.append(f"**{text}**" if m == best and len(means) > 1 else text)
         out.append("| " + " | ".join(map(str, g)) + " | " + " | ".join(row) + " |")
     return out
@@ -257,8 +259,8 @@ def targets(results: list[dict]) -> str:
                 else f"at least {-(-wanted * len(means) // of)} of {len(means)} tasks, {wanted}/{of} of them"
             )
             lines.append(
-                f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed) is below both "
-                f"Goal-MLP and Goal-GPT in {len(wins)} of {len(means)} {unit}"
+                f"- {'multi' if kind == 'multigoal' else 'single'}-goal: MaskDP (closed)'s mean over suite seeds "
+                f"is below both Goal-MLP's and Goal-GPT's in {len(wins)} of {len(means)} {unit}"
                 f"{': ' + ', '.join(wins) if wins else ''} (target: {need})."
             )
         if kind == "multigoal":  # what the domain check compared
