@@ -435,7 +435,7 @@ def test_a_resumed_models_card_gives_the_wall_time_of_all_its_calls(zoo, tmp_pat
     assert t2["final_log"]["step"] == 20
     w1, w2 = t1["final_log"]["wall_time_s"], t2["final_log"]["wall_time_s"]
     assert w2 > w1 > 0 and t2["wall_time_s_total"] == round(w2, 1)  # the second call adds to the first's time
-    assert "in all, summed over resumed calls" in (second / "README.md").read_text()
+    assert "in all, summed over resumed calls" in (second / "README.md").read_text().replace("\n", " ")
     with pytest.raises(ValueError, match=r"trained with another recipe \(run, this call\): \{'lr': \(0.001, 0.05\)\}"):
         train_zoo_model("goal-mlp", "cheetah", steps=20, export_root=tmp_path / "c", **{**kw, "lr": 0.05})
     assert not (tmp_path / "c").exists()  # refused before anything is trained or exported

@@ -213,7 +213,7 @@ def _evaluate_only(args) -> int:
     import torch
 
     from maskdp_envs.tasks import task_spec
-    from maskdp_zoo.experts.export import measure_export
+    from maskdp_zoo.experts.export import by_orientation, measure_export
     from maskdp_zoo.experts.train import default_export_dir
     from maskdp_zoo.hub import read_config
 
@@ -224,13 +224,22 @@ def _evaluate_only(args) -> int:
     if args.update_card:
         check_writable_dir(export_dir, "--export-dir")
     c = read_config(export_dir)  # what the card states, before any update
-    returns = measure_export(export_dir, args.episodes, args.seed, expect_task=args.task, record=args.update_card)
+    starts: list = []
+    returns = measure_export(
+        export_dir, args.episodes, args.seed, expect_task=args.task, record=args.update_card, starts=starts
+    )
+    shown = ", ".join(f"{round(float(r), 3):.1f}" for r in returns)  # rounded as the card rounds them
     print(
         f"{export_dir}: mean return {returns.mean():.1f} ± {returns.std():.1f} over {args.episodes} deterministic "
         f"{task_spec(c['domain'], c['task']).episode_steps}-step episodes "
-        f"(seeds {args.seed}..{args.seed + args.episodes - 1}); "
-        f"returns {[round(float(r), 1) for r in returns]}"
+        f"(seeds {args.seed}..{args.seed + args.episodes - 1}); returns [{shown}]"
     )
+    if c["domain"] == "quadruped":  # its random starts include upside-down ones: both kinds, as the card
+        parts = []
+        for name, v in by_orientation(returns, starts).items():
+            mean = "none" if v["mean_return"] is None else f"{v['mean_return']:.1f} over {v['episodes']} episodes"
+            parts.append(f"{name.replace('_', ' ')} starts: {mean}")
+        print("by start orientation (torso_upright > 0 at reset, or not): " + "; ".join(parts))
     print(_against_card(c, returns, args.episodes, args.seed))
     if args.update_card:
         print(f"recorded in {export_dir}: config.json, README.md, sha256.json")

@@ -106,9 +106,11 @@ def measure_export(
     seed: int = FINAL_SEED,
     expect_task: tuple[str, str] | None = None,
     record: bool = True,
+    starts: list | None = None,
 ) -> np.ndarray:
     """Evaluate an exported expert for `episodes` deterministic full-length episodes and, if
-    `record`, record the result in its config.json (eval_*) and rewrite its model card."""
+    `record`, record the result in its config.json (eval_*) and rewrite its model card.
+    `starts` (a list), if given, receives each episode's first observation."""
     export_dir = Path(export_dir)
     expert = ExpertActor.from_dir(export_dir)
     c = expert.config
@@ -122,7 +124,7 @@ def measure_export(
             f"{export_dir}: actor sizes ({expert.obs_dim}, {expert.action_dim}) do not match "
             f"{spec.name} ({spec.obs_dim}, {spec.action_dim})"
         )
-    starts: list = []
+    starts = [] if starts is None else starts
     returns = task_returns(expert.act, c["domain"], c["task"], episodes, seed, starts=starts)
     if not record:
         return returns

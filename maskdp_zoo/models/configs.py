@@ -1,9 +1,10 @@
 """Model configs: dataclasses whose fields set sizes, context and acting behaviour.
 
 `preset(model_type, name)` gives the two named scales:
-- ``"zoo"``: sized for 2 CPU cores: width 64, 3 attention layers, 150-210k parameters per
-  model; 40k steps at batch 64 take 60-120 min on one core (MaskDP and GPT slowest,
-  Goal-MLP minutes); `TrainConfig.zoo(domain)` is the zoo's recipe (40k or 80k steps);
+- ``"zoo"``: sized for 2 CPU cores: width 64, 3 attention layers (Goal-MLP: 4 hidden layers
+  of 256), up to about 245k parameters per model (each card gives its count); 40k steps at
+  batch 64 take 60-120 min on one core (MaskDP and GPT slowest, Goal-MLP minutes);
+  `TrainConfig.zoo(domain)` is the zoo's recipe (20k, 40k or 80k steps by domain);
 - ``"paper"``: the NeurIPS 2022 sizes (width 256, context 64, 3+2 / 5 layers, 4 heads),
   with `TrainConfig` batch 384 and 400k steps, for people with GPUs.
 """

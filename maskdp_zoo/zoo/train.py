@@ -247,8 +247,8 @@ def model_card(
             if seeded_init
             else "- initial weights: not seeded (this run began before `train-zoo` seeded torch); the batches "
             "follow the seed, so a retrain with the command below gives a comparable model, not these exact weights",
-            f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min in all, summed over resumed calls "
-            f"({wall / 60:.1f} min in the last one), on "
+            f"- training wall time: {final.get('wall_time_s', wall) / 60:.1f} min of training steps in all, summed "
+            f"over resumed calls ({wall / 60:.1f} min for the last call, data loading and checkpoints included), on "
             + (f"{torch.get_num_threads()} CPU thread(s)" if str(device or "cpu") == "cpu" else str(device)),
             f"- command: `maskdp-zoo train-zoo --domain {cfg.domain} --model {cfg.model_type} --steps {steps} "
             f"--batch-size {batch_size} --lr {lr} --seed {seed}"
