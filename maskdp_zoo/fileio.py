@@ -13,7 +13,7 @@ from pathlib import Path
 
 from maskdp_envs.npz import atomic_write
 
-__all__ = ["append_csv", "atomic_write", "atomic_write_text", "read_csv", "read_json_record", "sha256"]
+__all__ = ["append_csv", "atomic_write", "atomic_write_text", "cut_csv", "read_csv", "read_json_record", "sha256"]
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -40,6 +40,28 @@ def append_csv(path: str | os.PathLike, row: dict, columns: list[str] | None = N
         if new:
             w.writeheader()
         w.writerow(row)
+
+
+def cut_csv(path: str | os.PathLike, last_step: int) -> None:
+    """Drop the rows of a CSV log logged after `last_step` (its "step" column), atomically: a run
+    resumed from the checkpoint at that step logs them again."""
+    path = Path(path)
+    if not path.exists() or path.stat().st_size == 0:
+        return
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames or [], list(reader)
+    kept = [r for r in rows if int(float(r["step"])) <= last_step]
+    if len(kept) == len(rows):
+        return
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore", restval="")
+            w.writeheader()
+            w.writerows(kept)
+
+    atomic_write(path, write)
 
 
 def read_csv(path: str | os.PathLike) -> list[dict]:

@@ -44,7 +44,7 @@ run_queue() {
     dir="$ROOT/td3-$task"
     mkdir -p "$dir"
     echo "[$(date '+%F %T')] queue $name: $task (steps $steps, stop at $stop)"
-    nice -n 10 maskdp-zoo train-expert --task "$task" --steps "$steps" --threads 1 \
+    nice -n 10 maskdp-zoo train-expert --task "$task" --steps "$steps" --threads 1 --overwrite-bundled \
       --stop-at-return "$stop" --snapshot-at "$snaps" >> "$dir/train.log" 2>&1 &
     echo $! > "$ROOT/queue-$name.child.pid"
     wait $!

@@ -270,6 +270,25 @@ def test_collect_continues_its_own_collection_and_refuses_to_mix_another(tmp_pat
     assert sorted(p.name for p in out.iterdir()) == before
 
 
+def test_a_collection_stopped_part_way_is_continued_by_the_same_command(tmp_path, monkeypatch, capsys):
+    import maskdp_zoo.data as data
+
+    out = tmp_path / "ww"
+    argv = ["collect", "--task", "walker-walk", "--episodes", "2", "--out", str(out)]
+    real = data.collect
+
+    def stopped_after_one(env, policy, episodes, *args, **kwargs):
+        real(env, policy, 1, *args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(data, "collect", stopped_after_one)
+    assert main(argv) == 130
+    assert json.loads((out / "metadata.json").read_text())["policy"] == "random"  # recorded before the episodes
+    monkeypatch.setattr(data, "collect", real)
+    assert main(argv) == 0
+    assert json.loads((out / "metadata.json").read_text())["episodes"] == 2 == len(list(out.glob("episode_*.npz")))
+
+
 def test_eval_reports_the_entries_it_evaluated(tmp_path, capsys):
     argv = ["eval", "--model", "random", "--task", "walker-stand", "--seeds", "0", "--out", str(tmp_path)]
     assert main([*argv, "--start", "299", "--limit", "2"]) == 0  # the goal suite has 300 entries: 1 is left

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 
 from maskdp_zoo.cli import COMMANDS, main
+from maskdp_zoo.hub import bundled_dir
 
 M = ["--model", "maskdp-walker", "--task", "walker-walk"]
 CASES = [
@@ -97,6 +98,8 @@ CASES = [
     # train-expert
     ["train-expert"],
     ["train-expert", "--task", "walker-fly"],
+    ["demo", "--trials", "101"],
+    ["train-expert", "--task", "walker-walk", "--export-dir", str(bundled_dir() / "td3-walker-walk")],
     ["train-expert", "--task", "walker-walk", "--steps", "0"],
     ["train-expert", "--task", "walker-walk", "--steps", "abc"],
     ["train-expert", "--task", "walker-walk", "--batch-size", "0"],

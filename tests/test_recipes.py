@@ -79,6 +79,21 @@ def test_mixed_dataset_records_its_proportions(expert_env):
     assert len(episode_paths(out)) == read_metadata(out)["episodes"] == 2  # a smaller rebuild leaves no stale episode
 
 
+def test_a_rebuild_stopped_part_way_leaves_a_folder_that_reads_as_unbuilt(expert_env, monkeypatch):
+    import maskdp_zoo.data.recipes as recipes
+
+    out = build_dataset("walker", "walk", "heldout", episodes=1, root=expert_env / "h", progress=False)
+    assert (out / "metadata.json").exists()
+
+    def stopped(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(recipes, "collect", stopped)
+    with pytest.raises(KeyboardInterrupt):
+        build_dataset("walker", "walk", "heldout", episodes=2, root=expert_env / "h", progress=False)
+    assert not (out / "metadata.json").exists()  # the old record no longer vouches for the folder
+
+
 def test_mixed_v2_leaves_out_expert_level_snapshots(expert_env):
     cfg_path = expert_env / "checkpoints" / "td3-walker-walk" / "config.json"
     cfg = json.loads(cfg_path.read_text())
@@ -107,6 +122,9 @@ def test_suites_from_heldout_load_by_name_and_goals_are_reachable(expert_env):
     )
     names = suite_mod.bundled_suites()
     assert "walker-walk-goal-s1" in names and "walker-walk-prompt-s0" in names
+    walk = str(expert_env / "data" / "walker-walk" / "heldout")  # another task's episodes are refused
+    argv = ["suites", "--task", "walker-run", "--episodes", walk, "--out", str(expert_env / "wrong")]
+    assert cli(argv) == 2 and not list((expert_env / "wrong").glob("*.npz"))
     env = gym.make("maskdp/walker-walk-goal-v0")  # the bundled seed-0 suite, by default
     other = gym.make("maskdp/walker-walk-goal-v0", suite="walker-walk-goal-s1")
     assert len(env.unwrapped.suite) == 300 and env.unwrapped.suite.meta["seed"] == 0

@@ -148,6 +148,35 @@ def test_resume_continues_step_count_and_appends_logs(tiny_run, tmp_path):
     assert train(_run(tmp_path, steps=1200), TINY, log=lambda s: None).stopped == "already-done"
 
 
+def test_a_resume_after_a_kill_logs_the_steps_past_its_checkpoint_once(tiny_run, tmp_path):
+    d, _ = tiny_run
+    shutil.copytree(d / "run", tmp_path / "run")
+    shutil.copytree(d / "export", tmp_path / "export")
+    with open(tmp_path / "run" / "eval.csv", "a") as f:  # logged after the step-600 checkpoint, then killed
+        f.write("900,1.0,5.0,0.0\n")
+    (tmp_path / "run" / ".checkpoint-000000900.safetensors.x.tmp").write_bytes(b"half")  # a write cut short
+    train(_run(tmp_path, steps=1200), TINY, log=lambda s: None)
+    assert [r["step"] for r in _rows(tmp_path / "run" / "eval.csv")] == ["300", "600", "900", "1200"]
+    assert not list((tmp_path / "run").glob(".*.tmp"))
+
+
+def test_a_final_measurement_stopped_part_way_is_made_by_the_rerun(tiny_run, tmp_path):
+    from maskdp_zoo.hub import write_manifest
+
+    d, first = tiny_run
+    shutil.copytree(d / "run", tmp_path / "run")
+    shutil.copytree(d / "export", tmp_path / "export")
+    config_path = tmp_path / "export" / "config.json"
+    config = json.loads(config_path.read_text())
+    assert config["eval_kind"] == "final"
+    config_path.write_text(json.dumps({**config, "eval_kind": "periodic"}))  # as if killed inside `finish`
+    write_manifest(tmp_path / "export")
+    again = train(_run(tmp_path), TINY, log=lambda s: None)
+    assert again.stopped == "already-done" and again.final_returns is not None
+    assert json.loads(config_path.read_text())["eval_kind"] == "final"
+    assert train(_run(tmp_path), TINY, log=lambda s: None).final_returns is None  # measured: nothing more to do
+
+
 def test_checkpoint_round_trip_restores_everything(tmp_path):
     cfg = TD3Config(hidden_sizes=(16, 16), batch_size=8)
     agent = TD3Agent(24, 6, cfg, seed=3)

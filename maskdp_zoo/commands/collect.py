@@ -68,6 +68,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from pathlib import Path
+
     import gymnasium as gym
 
     import maskdp_zoo  # noqa: F401  (registers envs)
@@ -111,6 +113,11 @@ def run(args) -> int:
 
         policy = ExpertActor.from_dir(resolve(policy))  # a bundled name or a directory, as every command takes
     episodes = 10 if args.episodes is None else args.episodes
+    held = [int(p.name.split("_")[1]) for p in episode_paths(args.out)] if Path(args.out).is_dir() else []
+    # recorded before the episodes, so a collection stopped part way is continued by the same command
+    write_metadata(
+        args.out, {"format_version": 1, **recipe, "episodes": len(held), "start_index": min([*held, args.start_index])}
+    )
     paths = collect(
         gym.make(f"maskdp/{domain}-{task}-v0"),
         policy,
@@ -138,6 +145,11 @@ def check_continues(out, recipe: dict) -> None:
     if not held:
         return
     meta = read_metadata(out)
+    if not meta:
+        raise ValueError(
+            f"{out} already holds {len(held)} episodes and no metadata.json saying how they were collected; "
+            "collect into an empty folder"
+        )
     differs = {k: (meta.get(k), v) for k, v in recipe.items() if meta.get(k) != v}
     if differs:
         raise ValueError(

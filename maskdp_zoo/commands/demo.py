@@ -25,6 +25,9 @@ def add_arguments(p):
     )
 
 
+DEMO_SUITE_ENTRIES = 100  # the multi-goal and prompt generators' default size (the goal suite holds more)
+
+
 def run(args) -> int:
     import gymnasium as gym
 
@@ -33,6 +36,10 @@ def run(args) -> int:
     from maskdp_zoo.data import collect, read_episodes
 
     domain, task = args.task
+    if args.trials > DEMO_SUITE_ENTRIES:
+        raise ValueError(
+            f"--trials must be at most {DEMO_SUITE_ENTRIES}, the entries of the smallest suite the demo builds"
+        )
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         collect(f"maskdp/{domain}-{task}-v0", "random", args.episodes, 0.0, args.seed, f"{tmp}/eps")

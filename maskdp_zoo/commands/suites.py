@@ -65,6 +65,11 @@ def run(args) -> int:
         src = args.episodes or dataset_dir(domain, task, "heldout", args.root)
         episodes = read_episodes(src, dims=(spec.obs_dim, spec.action_dim, spec.physics_dim))
         meta = read_metadata(src)
+        recorded = (meta.get("domain"), meta.get("task"))
+        if all(recorded) and recorded != (domain, task):  # prompt references are the episodes' own task rewards
+            raise ValueError(
+                f"{src} holds {recorded[0]}-{recorded[1]} episodes (its metadata.json), not {domain}-{task}'s"
+            )
         for kind in args.kinds:
             for seed in args.seeds:
                 suite = GENERATORS[kind](episodes, domain, task, seed=seed)

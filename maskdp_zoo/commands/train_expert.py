@@ -93,6 +93,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--run-dir", help="logs and checkpoints (default: runs/experts/td3-<domain>-<task>)")
     g.add_argument("--export-dir", help="exported expert (default: checkpoints/td3-<domain>-<task>)")
     g.add_argument(
+        "--overwrite-bundled",
+        action="store_true",
+        help="allow training into a bundled expert's folder (the default --export-dir, run from the repository "
+        "root, is one: the zoo's datasets are rebuilt from those experts)",
+    )
+    g.add_argument(
         "--seed",
         type=int,
         default=0,
@@ -195,6 +201,7 @@ def run(args) -> int:
     # Refuse bad values before any directory is made (a resume merges them with its checkpoint's).
     TD3Config(**{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}).check()
     run_cfg.check()
+    check_not_bundled(run_cfg.export_dir, args.overwrite_bundled)
     check_writable_dirs(
         ("--run-dir", run_cfg.run_dir),
         ("--export-dir", run_cfg.export_dir),
@@ -207,6 +214,21 @@ def run(args) -> int:
         recorder = EpisodeRecorder(args.record_episodes)
     result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir), recorder=recorder)
     return 130 if result.stopped == "signal" else 0
+
+
+def check_not_bundled(export_dir, allowed: bool) -> None:
+    """Refuse to train into a bundled expert's folder unless --overwrite-bundled says so: the
+    periodic exports would replace the expert every dataset is rebuilt from."""
+    from pathlib import Path
+
+    from maskdp_zoo.hub import bundled_dir
+
+    target, bundled = Path(export_dir).resolve(), bundled_dir().resolve()
+    if not allowed and (target == bundled or bundled in target.parents) and (target / "config.json").exists():
+        raise ValueError(
+            f"--export-dir {export_dir} is the bundled expert {target.name}, which training would replace; "
+            "pass another --export-dir, or --overwrite-bundled to retrain the bundled one"
+        )
 
 
 def _evaluate_only(args) -> int:

@@ -27,7 +27,7 @@ import gymnasium as gym
 from maskdp_envs import stack
 from maskdp_envs.tasks import check_task, task_spec
 from maskdp_zoo.data.collect import collect
-from maskdp_zoo.data.episodes import FORMAT_VERSION, episode_paths, write_metadata
+from maskdp_zoo.data.episodes import FORMAT_VERSION, METADATA_FILE, episode_paths, write_metadata
 from maskdp_zoo.experts.targets import expert_status
 from maskdp_zoo.fileio import sha256
 from maskdp_zoo.hub import bundled_dir
@@ -99,6 +99,8 @@ def build_dataset(
             stacklevel=2,
         )
     stack.check(stack.PINNED, "the zoo's datasets and bundled suites")
+    # the old record goes first: a rebuild stopped part way leaves a folder that reads as unbuilt
+    (out / METADATA_FILE).unlink(missing_ok=True)
     env = gym.make(f"maskdp/{domain}-{task}-v0")
     meta = {
         "format_version": FORMAT_VERSION,

@@ -211,6 +211,13 @@ class Exporter:
         export_actor(actor, self.dir, {**meta, "snapshots": self.snapshots})
         self.best_mean, self.best_step = max(self.best_mean, mean), meta["train_steps"]
 
+    def measured(self) -> bool:
+        """Whether the export holds its final measurement (not only periodic evaluations)."""
+        try:
+            return json.loads((self.dir / CONFIG_FILE).read_text()).get("eval_kind") == "final"
+        except (OSError, ValueError):
+            return False
+
     def finish(self, episodes: int, seed: int = FINAL_SEED) -> np.ndarray:
         """The final measurement: the best and the latest actor over `episodes` deterministic
         full-length episodes; the higher-scoring one stays the expert. Returns its returns."""

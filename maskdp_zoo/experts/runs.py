@@ -15,8 +15,8 @@ import torch
 from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.export import Exporter
 from maskdp_zoo.experts.td3 import TD3Agent, TD3Config
-from maskdp_zoo.fileio import atomic_write_text
-from maskdp_zoo.training.checkpoint import read_training_state, save_state
+from maskdp_zoo.fileio import atomic_write_text, cut_csv
+from maskdp_zoo.training.checkpoint import read_training_state, remove_stale_temporaries, save_state
 
 CHECKPOINT_FORMAT = 1
 
@@ -80,6 +80,8 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
     Returns it and the checkpoint's scalars (None for a fresh run)."""
     spec = task_spec(run.domain, run.task)
     run_dir = Path(run.run_dir)
+    if run_dir.is_dir():
+        remove_stale_temporaries(run_dir)  # what a kill in the middle of a write left
     ckpt = load_checkpoint(run_dir)
     if ckpt is None:
         leftovers = [p.name for p in (run_dir / "eval.csv", run_dir / "metrics.csv") if p.exists()]
@@ -110,6 +112,8 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
         log(f"note: resuming with the checkpoint's seed {seed} (not {run.seed})")
     agent = TD3Agent(spec.obs_dim, spec.action_dim, cfg, seed=seed)
     agent.load_state(tensors, meta)
+    for name in ("eval.csv", "metrics.csv"):  # rows past the checkpoint are logged again from it
+        cut_csv(run_dir / name, int(meta["step"]))
     rng = np.random.default_rng()
     rng.bit_generator.state = meta["numpy_rng"]
     exporter.restore(meta)

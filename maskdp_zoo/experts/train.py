@@ -242,7 +242,11 @@ def train(
     state, meta = start(run, dict(overrides or {}), exporter, log)
     agent, cfg, rng = state.agent, state.cfg, state.rng
     if already_done(run, state, meta, log):
-        return TrainResult(agent, state.step, state.episodes, state.wall_before, "already-done", state.last_eval, None)
+        final = None
+        if meta.get("stopped") == "steps" and (exporter.dir / "config.json").exists() and not exporter.measured():
+            log(f"{run.export_dir}: its final measurement was stopped part way; making it now")
+            final = exporter.finish(cfg.final_eval_episodes)
+        return TrainResult(agent, state.step, state.episodes, state.wall_before, "already-done", state.last_eval, final)
     if state.resumed:
         log(
             f"resuming {run.domain}-{run.task} from step {state.step} ({state.episodes} episodes, "
