@@ -160,6 +160,18 @@ def test_a_resume_after_a_kill_logs_the_steps_past_its_checkpoint_once(tiny_run,
     assert not list((tmp_path / "run").glob(".*.tmp"))
 
 
+def test_a_resume_into_another_export_folder_lists_only_the_snapshots_it_holds(tiny_run, tmp_path):
+    from maskdp_zoo.experts.export import Exporter
+
+    d, _ = tiny_run
+    meta, _ = load_checkpoint(d / "run")
+    assert meta["snapshots"]  # the run's own export holds them
+    kept, moved = Exporter(d / "export"), Exporter(tmp_path / "elsewhere")
+    kept.restore(meta)
+    moved.restore(meta)
+    assert kept.snapshots == meta["snapshots"] and moved.snapshots == []
+
+
 def test_a_final_measurement_stopped_part_way_is_made_by_the_rerun(tiny_run, tmp_path):
     from maskdp_zoo.hub import write_manifest
 
@@ -341,6 +353,8 @@ def test_an_rnd_explorer_records_its_episodes_and_resumes(tmp_path):
         np.testing.assert_array_equal(relabel_rewards("walker", "walk", e["physics"]), e["reward"])
     _, tensors = load_checkpoint(tmp_path / "run")
     assert any(k.startswith("rnd.") for k in tensors) and any(k.startswith("rnd_optim.") for k in tensors)
+    card = (tmp_path / "export" / "README.md").read_text()
+    assert card.startswith("# RND explorer for") and "Below its target" not in card  # not a task expert
     resumed = train(_run(tmp_path, steps=900), cfg, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "episodes"))
     assert resumed.step == 900 and len(read_episodes(tmp_path / "episodes")) >= 9
     with pytest.raises(ValueError, match="needs n_step=1"):

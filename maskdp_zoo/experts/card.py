@@ -25,12 +25,18 @@ def write_model_card(export_dir: str | Path) -> Path:
     name = f"{c['domain']}-{c['task']}"
     final = c.get("eval_kind") == "final"
     steps = task_spec(c["domain"], c["task"]).episode_steps
+    explorer = (c.get("hyperparameters") or {}).get("intrinsic") == "rnd"  # RND: no task reward, no target
     lines = [
-        f"# TD3 expert for `maskdp/{name}-v0`",
+        f"# {'RND explorer' if explorer else 'TD3 expert'} for `maskdp/{name}-v0`",
         "",
         f"A deterministic TD3 actor (MLP {' x '.join(map(str, c['hidden_sizes']))}, ReLU, tanh output) for the "
         f"dm-control task {name} (obs {c['obs_dim']} dims, action {c['action_dim']} dims in [-1, 1], "
-        f"{steps}-step episodes, action repeat 1), trained with `maskdp_zoo.experts` (our own TD3 code).",
+        f"{steps}-step episodes, action repeat 1), trained with `maskdp_zoo.experts` (our own TD3 code)"
+        + (
+            " on RND's intrinsic reward alone, to explore: its task return is not what it was trained for."
+            if explorer
+            else "."
+        ),
         "",
     ]
     lines += ["## Measured return", ""]
@@ -56,7 +62,7 @@ def write_model_card(export_dir: str | Path) -> Path:
                 for name, v in c["eval_by_start"].items()
             ]
             lines += ["By start orientation (torso_upright > 0 at reset, or not): " + "; ".join(parts) + ".", ""]
-        target = TARGETS.get((c["domain"], c["task"]))
+        target = None if explorer else TARGETS.get((c["domain"], c["task"]))
         if target is not None and c["eval_mean_return"] < target:
             lines += [
                 f"**Below its target of {target}.** This is the best actor (by periodic evaluation) that the "

@@ -182,7 +182,8 @@ class Exporter:
     def restore(self, meta: dict) -> None:
         self.best_mean = -np.inf if meta.get("best_eval_mean") is None else float(meta["best_eval_mean"])
         self.best_step = meta.get("best_eval_step")
-        self.snapshots = list(meta.get("snapshots", []))
+        # the snapshots this export folder holds (a resume may export elsewhere than before)
+        self.snapshots = [s for s in meta.get("snapshots", []) if (self.dir / s["file"]).exists()]
 
     def snapshot(self, actor: Actor, step: int, eval_mean: float | None) -> None:
         self.snapshots = sorted(
