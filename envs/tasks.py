@@ -70,6 +70,18 @@ def task_spec(domain: str, task: str) -> TaskSpec:
     return TaskSpec(domain, task, *_SIZES[domain])
 
 
+def check_domain_sizes(domain: str, obs_dim: int, action_dim: int, where: str, what: str = "model") -> None:
+    """Raise a ValueError if `domain` is one of ours and (obs_dim, action_dim) are not its sizes
+    (a config of another domain's model, or naming the wrong domain); other domains pass."""
+    if domain in TASKS:
+        want = _SIZES[domain][:2]
+        if (obs_dim, action_dim) != want:
+            raise ValueError(
+                f"{where}: a {domain} {what} has obs_dim {want[0]} and action_dim {want[1]}; "
+                f"this one says {obs_dim} and {action_dim} (another domain's sizes?)"
+            )
+
+
 def all_tasks() -> list[tuple[str, str]]:
     return [(d, t) for d, ts in TASKS.items() for t in ts]
 

@@ -71,14 +71,18 @@ def resolve(name_or_path: str | os.PathLike, cache_dir: str | None = None, revis
         return candidate
     if candidate.is_file():
         raise ValueError(f"{candidate} is a file; pass the checkpoint's directory (the one holding {CONFIG_NAME})")
-    name = str(name_or_path)
-    seps = name.count("/") + name.count(os.sep) * (os.sep != "/")
-    if isinstance(name_or_path, os.PathLike) or name.startswith((".", "/", "~")) or name.endswith("/") or seps > 1:
+    name = str(name_or_path).replace(os.sep, "/")
+    if (
+        isinstance(name_or_path, os.PathLike)
+        or name.startswith((".", "/", "~"))
+        or name.endswith("/")
+        or name.count("/") > 1
+    ):
         # a path, not a name: never replaced by a bundled model that shares its last part
         raise _unknown(name, "there is no checkpoint directory at that path")
-    if seps == 0 and (bundled_dir() / name / CONFIG_NAME).exists():
-        return bundled_dir() / name
-    if seps == 0 or os.sep in name and os.sep != "/":
+    if "/" not in name:  # a bundled name, or nothing
+        if (bundled_dir() / name / CONFIG_NAME).exists():
+            return bundled_dir() / name
         raise _unknown(name, "it is not a local directory, a bundled name, or a Hub repo id 'org/name'")
     from huggingface_hub import constants, snapshot_download
 

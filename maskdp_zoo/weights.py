@@ -26,6 +26,11 @@ def load_weights(module: nn.Module, path: str | os.PathLike, what: str = "") -> 
     load_state_strict(module, state, source=f"{path}{' ' + what if what else ''}")
 
 
+def non_finite(state: dict[str, torch.Tensor]) -> list[str]:
+    """The names of the floating-point tensors of `state` that hold NaN or inf."""
+    return [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+
+
 def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], source: str = "state dict") -> None:
     """Load a state dict; missing, unexpected, mis-shaped or non-finite tensors are a ValueError."""
     own = module.state_dict()
@@ -40,7 +45,7 @@ def load_state_strict(module: nn.Module, state: dict[str, torch.Tensor], source:
     wrong = [f"{k}: {tuple(state[k].shape)} vs {tuple(v.shape)}" for k, v in own.items() if state[k].shape != v.shape]
     if wrong:
         raise ValueError(f"{source} has tensors of the wrong shape for this config (file vs model): {wrong[:5]}")
-    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    bad = non_finite(state)
     if bad:
         more = " ..." if len(bad) > 5 else ""
         raise ValueError(f"{source} holds NaN or inf in {bad[:5]}{more}; weights must be finite")

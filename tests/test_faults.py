@@ -259,7 +259,10 @@ def test_a_flipped_byte_in_a_weight_file_is_a_clear_error(saved):
         (lambda c: {**c, "acting": {**c["acting"], "mode": "sideways"}}, r"mode must be one of"),
         (lambda c: {**c, "surprise": 1}, r"unknown field\(s\) \['surprise'\]"),
         (lambda c: {**c, "mask_ratios": [[0.5]]}, r"mask_ratios must be a flat list of fractions"),
-        (lambda c: {**c, "domain": "cheetah"}, r"a cheetah model has 17 observation and 6 action dims"),
+        (
+            lambda c: {**c, "domain": "cheetah"},
+            r"a cheetah model has obs_dim 17 and action_dim 6; this one says 24 and 6",
+        ),
     ],
 )
 def test_a_bad_config_is_a_clear_error(saved, edit, message):

@@ -113,11 +113,13 @@ def run(args) -> int:
 
         policy = ExpertActor.from_dir(resolve(policy))  # a bundled name or a directory, as every command takes
     episodes = 10 if args.episodes is None else args.episodes
-    held = [int(p.name.split("_")[1]) for p in episode_paths(args.out)] if Path(args.out).is_dir() else []
-    # recorded before the episodes, so a collection stopped part way is continued by the same command
-    write_metadata(
-        args.out, {"format_version": 1, **recipe, "episodes": len(held), "start_index": min([*held, args.start_index])}
-    )
+
+    def record() -> None:  # what the folder holds: this call's episodes and those it continues
+        held = [int(p.name.split("_")[1]) for p in episode_paths(args.out)] if Path(args.out).is_dir() else []
+        meta = {"episodes": len(held), "start_index": min([*held, args.start_index])}
+        write_metadata(args.out, {"format_version": 1, **recipe, **meta})
+
+    record()  # before the episodes, so a collection stopped part way is continued by the same command
     paths = collect(
         gym.make(f"maskdp/{domain}-{task}-v0"),
         policy,
@@ -127,8 +129,7 @@ def run(args) -> int:
         args.out,
         start_index=args.start_index,
     )
-    held = [int(p.name.split("_")[1]) for p in episode_paths(args.out)]  # this call's and those it continued
-    write_metadata(args.out, {"format_version": 1, **recipe, "episodes": len(held), "start_index": min(held)})
+    record()
     print(json.dumps({"episodes": len(paths), "out": args.out, "seconds": round(time.time() - t0, 1)}))
     return 0
 

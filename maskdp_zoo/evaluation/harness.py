@@ -349,8 +349,7 @@ def combine_seeds(runs: list[dict]) -> dict:
         raise ValueError(
             "combine_seeds takes the seeds of one evaluation (one task, kind, horizon, slice and num_envs)"
         )
-    check_seeds([r["seeds"][0] for r in runs])
-    seeds = [r["seeds"][0] for r in runs]
+    seeds = check_seeds([r["seeds"][0] for r in runs])
     per_seed = {s: r["per_seed"][s] for s, r in zip(seeds, runs)}
     keys = [k for k, v in per_seed[seeds[0]].items() if isinstance(v, (float, list)) and k != "seconds"]
     summary = {}

@@ -59,7 +59,7 @@ def load_actor_weights(path: str | Path, obs_dim: int, action_dim: int, hidden_s
 def check_sizes(cfg_path, config: dict, what: str = "") -> None:
     """An expert config's sizes are JSON ints: obs_dim, action_dim (>= 1) and hidden_sizes, a
     list of them; and a known domain's config has that domain's sizes."""
-    from maskdp_envs.tasks import TASKS, task_spec
+    from maskdp_envs.tasks import check_domain_sizes
 
     def count(v) -> bool:
         return isinstance(v, int) and not isinstance(v, bool) and v >= 1
@@ -70,14 +70,8 @@ def check_sizes(cfg_path, config: dict, what: str = "") -> None:
     hidden = config["hidden_sizes"]
     if not isinstance(hidden, list) or not hidden or not all(count(h) for h in hidden):
         raise ValueError(f"{cfg_path}: {what}'hidden_sizes' must be a list of ints >= 1; got {hidden!r}")
-    domain = config.get("domain")
-    if domain in TASKS and "obs_dim" in config:
-        spec = task_spec(domain, TASKS[domain][0])
-        if (config["obs_dim"], config["action_dim"]) != (spec.obs_dim, spec.action_dim):
-            raise ValueError(
-                f"{cfg_path}: a {domain} expert has obs_dim {spec.obs_dim} and action_dim {spec.action_dim}; "
-                f"this one says {config['obs_dim']} and {config['action_dim']}"
-            )
+    if "obs_dim" in config:
+        check_domain_sizes(config.get("domain"), config["obs_dim"], config["action_dim"], str(cfg_path), "expert")
 
 
 class ExpertActor:

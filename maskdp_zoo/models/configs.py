@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from maskdp_envs.tasks import TASKS, task_spec
+from maskdp_envs.tasks import check_domain_sizes
 
 MASK_RATIOS = (0.15, 0.35, 0.55, 0.75, 0.95)
 
@@ -94,13 +94,8 @@ class ModelConfig:
                 raise ValueError(f"{name} must be >= 1; got {getattr(self, name)}")
         if self.width % self.heads:
             raise ValueError(f"width {self.width} must be a multiple of heads {self.heads}")
-        if self.domain in TASKS and self.obs_dim and self.action_dim:  # a known domain: its sizes
-            spec = task_spec(self.domain, TASKS[self.domain][0])
-            if (self.obs_dim, self.action_dim) != (spec.obs_dim, spec.action_dim):
-                raise ValueError(
-                    f"a {self.domain} model has {spec.obs_dim} observation and {spec.action_dim} action dims; "
-                    f"this config says obs_dim={self.obs_dim}, action_dim={self.action_dim} (another domain's sizes?)"
-                )
+        if self.obs_dim and self.action_dim:  # known once the data is
+            check_domain_sizes(self.domain, self.obs_dim, self.action_dim, f"{self.model_type} config")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

@@ -32,7 +32,7 @@ from maskdp_zoo import hub
 from maskdp_zoo.fileio import atomic_write, atomic_write_text
 from maskdp_zoo.models.configs import ACTING_FIELDS, ModelConfig
 from maskdp_zoo.policies.memory import EnvMemory
-from maskdp_zoo.weights import load_state_strict, load_weights
+from maskdp_zoo.weights import load_state_strict, load_weights, non_finite
 
 # The keys each env kind's observation must hold besides "observation", with their shapes per env:
 # D = obs dim, A = action dim, K = goals, C = prompt steps (any size, the same across keys).
@@ -407,7 +407,7 @@ class Policy(nn.Module, PyTorchModelHubMixin, library_name="maskdp-zoo", tags=["
             k: v.detach().to(self.save_dtype if v.is_floating_point() else v.dtype).contiguous().cpu()
             for k, v in self.state_dict().items()
         }
-        bad = [k for k, v in tensors.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+        bad = non_finite(tensors)
         if bad:
             raise ValueError(
                 f"refusing to save {type(self).__name__}: tensors {bad[:5]}{' ...' if len(bad) > 5 else ''} hold "

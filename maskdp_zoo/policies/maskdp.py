@@ -96,10 +96,14 @@ class MaskDP(Policy):
             raise ValueError(f"known states lie more than {MAX_STD:.0e} standard deviations from the training data")
         if (np.abs(actions[action_mask]) > 1 + 1e-6).any():
             raise ValueError("known actions lie outside the action space [-1, 1]")
+        out_s, out_a = self._completed(states, actions, state_mask, action_mask, length)
+        return (out_s[0], out_a[0]) if single else (out_s, out_a)
+
+    def _completed(self, states, actions, state_mask, action_mask, length):
+        """The model's inpainting with the known entries kept as given, on checked inputs."""
         pred_s, pred_a = self._model_inpaint(states, actions, state_mask, action_mask, length)
         out_s = np.where(state_mask[..., None], states, self.unnormalize(pred_s).numpy())
-        out_a = np.where(action_mask[..., None], actions, pred_a.numpy())
-        return (out_s[0], out_a[0]) if single else (out_s, out_a)
+        return out_s, np.where(action_mask[..., None], actions, pred_a.numpy())
 
     @staticmethod
     def _check_length(length, B: int, T: int, single: bool) -> np.ndarray:
@@ -136,7 +140,7 @@ class MaskDP(Policy):
             _, acts = self._model_inpaint(*batch.inputs(), read_actions=first)
             known = batch.action_mask[rows, first]
             return np.where(known[:, None], batch.actions[rows, first], acts.numpy())
-        _, acts = self.inpaint(*batch.inputs()[:4], length=batch.lengths)
+        _, acts = self._completed(*batch.inputs())  # the queries are built from checked observations
         lengths = batch.lengths if batch.lengths is not None else np.full(len(rows), acts.shape[1])
         return [acts[r, :n] for r, n in zip(rows, lengths)]
 
