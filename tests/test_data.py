@@ -189,3 +189,46 @@ def test_minari_round_trip_keeps_every_array_and_gives_our_env_back(exploratory_
     assert ds.num_steps == sum(len(e["observation"]) - 1 for e in ours)
     with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
         from_minari("maskdp/not-here-v0", root=root)
+
+
+def test_a_minari_export_stopped_part_way_leaves_no_dataset_and_an_existing_one_is_kept(
+    exploratory_root, tmp_path, monkeypatch
+):
+    """Ctrl-C in the middle of Minari's write leaves nothing under the id (the export is staged
+    in a hidden folder and moved in whole), so the same export then succeeds; an id that
+    exists is refused with the reason, and the dataset there stays readable."""
+    pytest.importorskip("minari")
+    from minari.dataset._storages.hdf5_storage import HDF5Storage
+
+    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data.minari_io import from_minari, to_minari
+
+    src, root, dataset_id = exploratory_root / "walker-walk" / "exploratory", tmp_path / "minari", "maskdp/stop-v0"
+    write = HDF5Storage.update_episodes
+
+    def stopped(self, episodes):
+        write(self, list(episodes)[:1])
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(HDF5Storage, "update_episodes", stopped)
+    with pytest.raises(KeyboardInterrupt):
+        to_minari(src, dataset_id, root=root)
+    assert not (root / dataset_id).exists() and [p.name for p in root.iterdir()] == []
+    (root / ".maskdp-export-killed").mkdir()  # what kill -9 would leave: hidden, so not a dataset
+    monkeypatch.setattr(HDF5Storage, "update_episodes", write)
+    assert to_minari(src, dataset_id, root=root).total_episodes == len(read_episodes(src))
+    with pytest.raises(FileExistsError, match="already exists at .*stop-v0; export under another version"):
+        to_minari(src, dataset_id, root=root)
+    assert len(from_minari(dataset_id, root=root)) == len(read_episodes(src))
+
+
+def test_an_unreadable_local_minari_dataset_is_named_with_what_to_do(exploratory_root, tmp_path):
+    pytest.importorskip("minari")
+    from maskdp_zoo.data.minari_io import from_minari, to_minari
+
+    src, root = exploratory_root / "walker-walk" / "exploratory", tmp_path / "minari"
+    to_minari(src, "maskdp/cut-v0", root=root)
+    data = root / "maskdp" / "cut-v0" / "data" / "main_data.hdf5"
+    data.write_bytes(data.read_bytes()[:4096])  # truncated
+    with pytest.raises(ValueError, match=r"cannot be read .*delete .*cut-v0 and export it again"):
+        from_minari("maskdp/cut-v0", root=root)

@@ -48,10 +48,34 @@ def test_metadata_records_sources_and_each_tasks_mean_return(built):
     assert meta["deterministic"] is True
 
 
-def test_a_second_build_is_identical(built, tmp_path, exploratory_recipe):
+class _Stop(BaseException):
+    """What a kill is to the explorer's loop: it leaves without a checkpoint."""
+
+
+def test_a_second_build_stopped_before_the_explorers_first_checkpoint_is_identical_and_deterministic(
+    built, tmp_path, exploratory_recipe, monkeypatch
+):
+    from maskdp_zoo.data.record import EpisodeRecorder
+
     root, outs = built
+    end, ended = EpisodeRecorder.end, []
+
+    def stopping(self):
+        path = end(self)
+        ended.append(path)
+        if len(ended) == 2:  # at explorer step 400, past its first logs (120), before any checkpoint
+            raise _Stop
+        return path
+
+    monkeypatch.setattr(EpisodeRecorder, "end", stopping)
+    with pytest.raises(_Stop):
+        build_exploratory("walker", root=tmp_path, recipe=exploratory_recipe, progress=False, log=lambda s: None)
+    run_dir = tmp_path / "walker" / "exploratory-source" / "run"
+    assert (run_dir / "eval.csv").exists() and not (run_dir / "checkpoint.json").exists()
+    monkeypatch.setattr(EpisodeRecorder, "end", end)
     again = build_exploratory("walker", root=tmp_path, recipe=exploratory_recipe, progress=False, log=lambda s: None)
-    for a, b in zip(read_episodes(outs[0]), read_episodes(again[0])):
+    assert read_metadata(again[1])["deterministic"] is True
+    for a, b in zip(read_episodes(outs[0]), read_episodes(again[0]), strict=True):
         for k in a:
             np.testing.assert_array_equal(a[k], b[k])
 

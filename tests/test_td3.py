@@ -41,12 +41,8 @@ def _run(tmp, task="walker-walk", steps=600, seed=0, **kw):
         str(tmp / "run"),
         str(tmp / "export"),
         seed=seed,
-        eval_every=300,
-        checkpoint_every=300,
-        log_every=300,
-        snapshot_at=[300],
+        **{"eval_every": 300, "checkpoint_every": 300, "log_every": 300, "snapshot_at": [300], **kw},
         progress=False,
-        **kw,
     )
 
 
@@ -490,3 +486,93 @@ def test_an_export_stays_loadable_after_an_evaluation_that_is_not_the_best(tmp_p
     assert verify_manifest(tmp_path / "export")
     loaded = ExpertActor.from_dir(tmp_path / "export")
     assert loaded.config["train_steps"] == 1 and [s["step"] for s in loaded.config["snapshots"]] == [2]
+
+
+class _Stop(BaseException):
+    """What a kill is to the loop: it leaves without a checkpoint."""
+
+
+class _StoppingRecorder:
+    """An EpisodeRecorder that stops the run as its `n`-th episode ends."""
+
+    def __init__(self, directory, n):
+        from maskdp_zoo.data.record import EpisodeRecorder
+
+        self.inner, self.n = EpisodeRecorder(directory), n
+
+    def begin(self, *a):
+        self.inner.begin(*a)
+
+    def step(self, *a):
+        self.inner.step(*a)
+
+    def end(self):
+        path = self.inner.end()
+        self.n -= 1
+        if self.n == 0:
+            raise _Stop
+        return path
+
+
+def test_a_run_stopped_before_its_first_checkpoint_starts_again_and_replays_an_uninterrupted_one(tmp_path):
+    from maskdp_zoo.data import read_episodes
+    from maskdp_zoo.data.record import EpisodeRecorder
+    from maskdp_zoo.experts.runs import sessions
+
+    def run(d, **kw):
+        return _run(d, steps=600, checkpoint_every=10_000, **kw)
+
+    whole = train(run(tmp_path / "a"), TINY, log=lambda s: None, recorder=EpisodeRecorder(tmp_path / "a" / "ep"))
+    with pytest.raises(_Stop):  # at step 500: logs at 300, no checkpoint yet
+        train(run(tmp_path / "b"), TINY, log=lambda s: None, recorder=_StoppingRecorder(tmp_path / "b" / "ep", 5))
+    assert (tmp_path / "b" / "run" / "eval.csv").exists() and load_checkpoint(tmp_path / "b" / "run") is None
+    with pytest.raises(ValueError, match="no run.json of walker-walk with seed 1; remove the directory"):
+        train(run(tmp_path / "b", seed=1), TINY, log=lambda s: None)
+    lines = []
+    again = train(run(tmp_path / "b"), TINY, log=lines.append, recorder=EpisodeRecorder(tmp_path / "b" / "ep"))
+    assert any("stopped before its first checkpoint; starting again from step 0" in line for line in lines)
+    assert [s["start_step"] for s in sessions(tmp_path / "b" / "run")] == [0]
+    returns = [
+        [(r["step"], r["mean_return"]) for r in _rows(d / "run" / "eval.csv")] for d in (tmp_path / "a", tmp_path / "b")
+    ]
+    assert len(returns[0]) == 2 and returns[1] == returns[0]  # logged once each, the same values
+    for a, b in zip(whole.agent.actor.state_dict().values(), again.agent.actor.state_dict().values()):
+        assert torch.equal(a, b)
+    for a, b in zip(read_episodes(tmp_path / "a" / "ep"), read_episodes(tmp_path / "b" / "ep"), strict=True):
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_resuming_with_another_intrinsic_reward_is_refused_before_the_session_is_recorded(tmp_path):
+    from maskdp_zoo.experts.runs import sessions
+
+    train(_run(tmp_path, steps=300), TINY, log=lambda s: None)
+    with pytest.raises(ValueError, match="trained with intrinsic='none'; cannot resume with 'rnd'"):
+        train(_run(tmp_path, steps=600), {**TINY, "intrinsic": "rnd", "n_step": 1}, log=lambda s: None)
+    assert len(sessions(tmp_path / "run")) == 1
+
+
+def test_recorded_training_episodes_name_their_run_and_refuse_another_collection(tmp_path, capsys):
+    from maskdp_zoo.cli import main
+    from maskdp_zoo.data import read_metadata
+
+    def argv(run_dir, steps):
+        tiny = ["--hidden-sizes", "32,32", "--batch-size", "32", "--learning-starts", "200", "--episode-steps", "100"]
+        return [
+            "train-expert", "--task", "walker-walk", "--steps", str(steps), "--run-dir", str(run_dir),
+            "--export-dir", str(tmp_path / "export"), "--record-episodes", str(tmp_path / "ep"), "--no-progress",
+            "--eval-every", "300", "--checkpoint-every", "300", "--eval-episodes", "1", "--final-eval-episodes", "1",
+            *tiny,
+        ]  # fmt: skip
+
+    assert main(argv(tmp_path / "run", 300)) == 0
+    meta = read_metadata(tmp_path / "ep")
+    assert meta["source"] == "train-expert" and (meta["domain"], meta["task"]) == ("walker", "walk")
+    assert meta["run_dir"] == str((tmp_path / "run").resolve()) and meta["episodes"] == 3
+    assert main(argv(tmp_path / "run", 400)) == 0  # the same run, resumed, records on
+    assert read_metadata(tmp_path / "ep")["episodes"] == 4
+    capsys.readouterr()
+    assert main(argv(tmp_path / "other", 300)) == 2
+    assert "already holds 4 episodes of another collection" in capsys.readouterr().err
+    assert not (tmp_path / "other").exists() and read_metadata(tmp_path / "ep")["episodes"] == 4
+    assert main(["collect", "--task", "walker-walk", "--episodes", "1", "--out", str(tmp_path / "ep")]) == 2

@@ -74,6 +74,7 @@ def run(args) -> int:
 
     import maskdp_zoo  # noqa: F401  (registers envs)
     from maskdp_zoo.data import collect, episode_paths, write_metadata
+    from maskdp_zoo.data.episodes import check_continues
     from maskdp_zoo.data.recipes import build_dataset, data_root
 
     t0 = time.time()
@@ -132,28 +133,3 @@ def run(args) -> int:
     record()
     print(json.dumps({"episodes": len(paths), "out": args.out, "seconds": round(time.time() - t0, 1)}))
     return 0
-
-
-def check_continues(out, recipe: dict) -> None:
-    """A folder that already holds episodes takes more only from the same collection (the same
-    task, policy, noise and seed, e.g. with a later --start-index); anything else would mix
-    two datasets under one metadata.json."""
-    from pathlib import Path
-
-    from maskdp_zoo.data import episode_paths, read_metadata
-
-    held = episode_paths(out) if Path(out).is_dir() else []
-    if not held:
-        return
-    meta = read_metadata(out)
-    if not meta:
-        raise ValueError(
-            f"{out} already holds {len(held)} episodes and no metadata.json saying how they were collected; "
-            "collect into an empty folder"
-        )
-    differs = {k: (meta.get(k), v) for k, v in recipe.items() if meta.get(k) != v}
-    if differs:
-        raise ValueError(
-            f"{out} already holds {len(held)} episodes of another collection (it, this call: {differs}); "
-            "collect into an empty folder, or continue that collection with its own arguments"
-        )

@@ -126,7 +126,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--record-episodes",
         metavar="DIR",
         help="also write every training episode to DIR in the ExoRL format (with --intrinsic rnd: "
-        "an explorer's task-free data; rewards can be relabelled for any task of the domain)",
+        "an explorer's task-free data; rewards can be relabelled for any task of the domain); its "
+        "metadata.json names the run, and a folder holding another collection's episodes is refused",
     )
     g = p.add_argument_group("measure an exported expert")
     g.add_argument(
@@ -209,9 +210,12 @@ def run(args) -> int:
     )
     recorder = None
     if args.record_episodes:
+        from pathlib import Path
+
         from maskdp_zoo.data.record import EpisodeRecorder
 
-        recorder = EpisodeRecorder(args.record_episodes)
+        recipe = {"source": "train-expert", "domain": domain, "task": task}
+        recorder = EpisodeRecorder(args.record_episodes, {**recipe, "run_dir": str(Path(run_cfg.run_dir).resolve())})
     result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir), recorder=recorder)
     return 130 if result.stopped == "signal" else 0
 

@@ -116,6 +116,27 @@ def write_metadata(directory: str | os.PathLike, meta: dict) -> Path:
     return atomic_write(Path(directory) / METADATA_FILE, lambda tmp: Path(tmp).write_text(text))
 
 
+def check_continues(directory: str | os.PathLike, recipe: dict) -> None:
+    """A folder that already holds episodes takes more only from the same collection (every
+    field of `recipe` as its metadata.json records it, e.g. the same task, policy, noise and
+    seed with a later start index); anything else would mix two datasets under one record."""
+    held = episode_paths(directory) if Path(directory).is_dir() else []
+    if not held:
+        return
+    meta = read_metadata(directory)
+    if not meta:
+        raise ValueError(
+            f"{directory} already holds {len(held)} episodes and no metadata.json saying how they were "
+            "collected; write into an empty folder"
+        )
+    differs = {k: (meta.get(k), v) for k, v in recipe.items() if meta.get(k) != v}
+    if differs:
+        raise ValueError(
+            f"{directory} already holds {len(held)} episodes of another collection (it, this call: {differs}); "
+            "write into an empty folder, or continue that collection with its own arguments"
+        )
+
+
 def read_metadata(directory: str | os.PathLike) -> dict:
     """A dataset's metadata.json ({} if it has none); warns if it was built on another software stack."""
     meta = read_json_record(Path(directory) / METADATA_FILE, "how the dataset was built")

@@ -16,7 +16,9 @@ return, overall and per source, and the committed expert's return beside it.
 An uninterrupted build is deterministic: the explorer trains on one thread from a fixed seed,
 and random episode e is reset with seed ``SEED + e``. An interrupted build resumes from the
 explorer's last checkpoint; its episodes after that point then differ from an uninterrupted
-build's (the replay buffer is refilled, not restored), and the metadata says so.
+build's (the replay buffer is refilled, not restored), and the metadata says so. A build
+stopped before the explorer's first checkpoint, or after the explorer finished, replays an
+uninterrupted one and stays deterministic.
 """
 
 from __future__ import annotations
@@ -68,6 +70,7 @@ def source_dir(domain: str, root=None) -> Path:
 
 def _collect_rnd(domain: str, recipe: ExploratoryRecipe, src: Path, progress: bool, log) -> dict:
     from maskdp_zoo.data.record import EpisodeRecorder
+    from maskdp_zoo.experts.runs import sessions
     from maskdp_zoo.experts.train import RunConfig, train
 
     task = TASKS[domain][0]  # the env the explorer runs in; its task reward is never used
@@ -93,10 +96,12 @@ def _collect_rnd(domain: str, recipe: ExploratoryRecipe, src: Path, progress: bo
         "eval_episodes": 2,
         "final_eval_episodes": 2,
     }
-    resumed = (src / "run" / "checkpoint.json").exists()
     result = train(run, overrides, log=log, handle_signals=True, recorder=EpisodeRecorder(src / "rnd"))
     if result.stopped == "signal":
         raise KeyboardInterrupt(f"exploratory collection stopped at explorer step {result.step}; rerun to resume")
+    # A session that resumed part way refilled the replay buffer; one that found the explorer
+    # done trained nothing, and one after a stop before the first checkpoint started afresh.
+    resumed = any(0 < s["start_step"] < recipe.rnd_steps for s in sessions(run.run_dir))
     return {"task_env": task, "steps": result.step, "resumed": resumed, **overrides}
 
 

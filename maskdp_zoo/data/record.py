@@ -8,20 +8,28 @@ from pathlib import Path
 
 import numpy as np
 
-from maskdp_zoo.data.episodes import write_episode
+from maskdp_zoo.data.episodes import FORMAT_VERSION, check_continues, episode_paths, write_episode, write_metadata
 
 
 class EpisodeRecorder:
     """Receives a training loop's transitions (`begin` at each reset, `step` after each env
     step, `end` when the episode ends) and writes each finished episode as
     `episode_<index>_<length>.npz` in `directory`, atomically. A run resumed from a
-    checkpoint writes the episodes after it again, under the same indices."""
+    checkpoint writes the episodes after it again, under the same indices.
 
-    def __init__(self, directory: str | os.PathLike):
+    With a `recipe` (what identifies the collection, e.g. the task and the run), the folder
+    gets a metadata.json recording it and the episodes it holds, updated after each episode;
+    a folder holding another collection's episodes is refused before anything is written."""
+
+    def __init__(self, directory: str | os.PathLike, recipe: dict | None = None):
         self.directory = Path(directory)
+        if recipe is not None:
+            check_continues(self.directory, recipe)
         self.directory.mkdir(parents=True, exist_ok=True)
+        self.recipe = recipe
         self._rows: dict[str, list] | None = None
         self._index = -1
+        self._record()
 
     def begin(self, index: int, obs: np.ndarray, info: dict) -> None:
         self._index = int(index)
@@ -52,4 +60,11 @@ class EpisodeRecorder:
             "physics": np.stack(rows["physics"]),
         }
         self._rows = None
-        return write_episode(self.directory, self._index, episode)
+        path = write_episode(self.directory, self._index, episode)
+        self._record()
+        return path
+
+    def _record(self) -> None:
+        if self.recipe is not None:
+            held = episode_paths(self.directory)
+            write_metadata(self.directory, {"format_version": FORMAT_VERSION, **self.recipe, "episodes": len(held)})

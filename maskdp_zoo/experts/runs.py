@@ -53,6 +53,11 @@ def _merge_config(saved: dict, overrides: dict, log: Callable[[str], None]) -> T
         new = tuple(v) if k == "hidden_sizes" else v
         if k == "hidden_sizes" and tuple(old) != tuple(new):
             raise ValueError(f"checkpoint was trained with hidden_sizes={list(old)}; cannot resume with {list(new)}")
+        if k == "intrinsic" and old != new:  # an explorer and a task learner are different runs
+            raise ValueError(
+                f"checkpoint was trained with intrinsic={old!r}; cannot resume with {new!r} "
+                "(train it in another --run-dir)"
+            )
         if old != new:
             log(f"note: {k} = {new} (checkpoint had {old})")
             setattr(cfg, k, new)
@@ -85,11 +90,15 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
     ckpt = load_checkpoint(run_dir)
     if ckpt is None:
         leftovers = [p.name for p in (run_dir / "eval.csv", run_dir / "metrics.csv") if p.exists()]
-        if leftovers:
+        if leftovers and not stopped_before_checkpoint(run):
             raise ValueError(
-                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json; "
-                "remove the directory or choose another --run-dir"
+                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json, and no run.json of "
+                f"{run.domain}-{run.task} with seed {run.seed}; remove the directory or choose another --run-dir"
             )
+        if leftovers:  # the same run, stopped before its first checkpoint: it starts again
+            log(f"{run_dir}: stopped before its first checkpoint; starting again from step 0")
+            for name in ("eval.csv", "metrics.csv", "run.json"):
+                (run_dir / name).unlink(missing_ok=True)
         cfg = TD3Config(
             **{k: (tuple(v) if k == "hidden_sizes" else v) for k, v in overrides.items() if v is not None}
         ).check()
@@ -130,6 +139,22 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
         tensors=tensors,
     )
     return state, meta
+
+
+def sessions(run_dir) -> list[dict]:
+    """The sessions run.json records (none if it is missing)."""
+    path = Path(run_dir) / "run.json"
+    return json.loads(path.read_text())["sessions"] if path.exists() else []
+
+
+def stopped_before_checkpoint(run) -> bool:
+    """Whether `run.run_dir` holds this run (its run.json: the same task and seed) stopped
+    before its first checkpoint, which a fresh start replays step for step."""
+    path = Path(run.run_dir) / "run.json"
+    if not path.exists():
+        return False
+    info = json.loads(path.read_text())
+    return (info.get("domain"), info.get("task"), info.get("seed")) == (run.domain, run.task, run.seed)
 
 
 def already_done(run, state: RunState, meta: dict | None, log) -> bool:
