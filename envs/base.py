@@ -31,14 +31,25 @@ QUAT_TOLERANCE = 1e-3
 def check_array(name: str, value: Any, shape: tuple[int, ...], what: str = "") -> np.ndarray:
     """Return `value` as float64, or raise a ValueError saying which shape was expected."""
     try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be numeric array of shape {shape}{what}; got {type(value).__name__}") from err
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as err:  # ragged sequences
+        raise ValueError(f"{name} must be a numeric array of shape {shape}{what}; got {type(value).__name__}") from err
+    if raw.dtype.kind not in "fiu":  # strings, bools, complex, objects: nothing a number should be read from
+        raise ValueError(
+            f"{name} must be a numeric (float or integer) array of shape {shape}{what}; got dtype {raw.dtype}"
+        )
+    arr = raw.astype(np.float64)
     if arr.shape != shape:
         raise ValueError(f"{name} has shape {arr.shape}; expected {shape}{what}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} contains NaN or inf; expected finite values")
     return arr
+
+
+def legacy_seed(seed: int):
+    """A seed numpy's RandomState (dm-control's generator) takes: the seed itself below 2**32,
+    as before; a larger one (Gymnasium takes any int >= 0) as SeedSequence's 4 words."""
+    return int(seed) if int(seed) < 2**32 else np.random.SeedSequence(int(seed)).generate_state(4)
 
 
 def check_options(options: dict | None, allowed: tuple[str, ...]) -> dict:
@@ -95,7 +106,7 @@ class SuiteBackend:
         pass
 
     def seed(self, dm, seed: int) -> None:
-        dm.task.random.seed(seed)
+        dm.task.random.seed(legacy_seed(seed))
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
         return np.clip(action, -1.0, 1.0)
@@ -294,7 +305,7 @@ class DMControlEnv(gym.Env):
             self._backend.begin_episode(self._dm)
             gym.Env.reset(self._shimmy, seed=seed)
             if seed is not None:
-                self._shimmy.np_random = np.random.RandomState(seed=seed)
+                self._shimmy.np_random = np.random.RandomState(seed=legacy_seed(seed))
             return self._flatten(self._backend.observation(self._dm)), self._info()
         obs, _ = self._shimmy.reset()
         return self._flatten(obs), self._info()
@@ -348,6 +359,7 @@ class DMControlEnv(gym.Env):
             raise RuntimeError(f"this {self.spec_info.name} env was closed; make a new one")
 
     def render(self):
+        self._check_open()
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
             return None

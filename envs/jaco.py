@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from maskdp_envs.base import SuiteBackend
+from maskdp_envs.base import SuiteBackend, legacy_seed
 
 OBS_KEYS = (
     "target_position",
@@ -63,7 +63,7 @@ class JacoBackend(SuiteBackend):
         return dm.physics.bind(dm.task._target)
 
     def seed(self, dm, seed: int) -> None:
-        dm.random_state.seed(seed)
+        dm.random_state.seed(legacy_seed(seed))
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
         return np.clip(action, -1.0, 1.0) * self.action_scale

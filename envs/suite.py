@@ -119,11 +119,63 @@ class Suite:
                         f"suite array {key!r} has shape {arr.shape}; dimension {axis} should be "
                         f"{dims[sym]} ({sym}) for {spec.name}: is this a suite for another task?"
                     )
+            if arr.dtype.kind not in "fiu":
+                raise ValueError(f"suite array {key!r} has dtype {arr.dtype}; expected numbers")
             if arr.dtype.kind == "f" and not np.isfinite(arr).all():
                 raise ValueError(
                     f"suite array {key!r} holds NaN or inf (entry {int(np.argwhere(~np.isfinite(arr))[0, 0])})"
                     "; a suite must be finite"
                 )
+        if n == 0:
+            raise ValueError(f"{self.kind} suite for {spec.name} has no entries")
+        getattr(self, f"_validate_{self.kind}")(spec)
+
+    def _validate_goal(self, spec) -> None:
+        """Budgets the env can play out: integer step counts in [1, the task's step limit]."""
+        budget, limit = self.arrays["budget"], spec.episode_steps
+        bad = np.flatnonzero(((budget < 1) | (budget > limit)).reshape(len(budget), -1).any(axis=1))
+        if budget.dtype.kind not in "iu" or bad.size:
+            where = f"entry {int(bad[0])} has {budget[bad[0]].tolist()}" if bad.size else f"dtype {budget.dtype}"
+            raise ValueError(
+                f"suite array 'budget' must hold integer step counts in [1, {limit}] ({spec.name}'s step limit); "
+                f"{where}"
+            )
+
+    def _validate_multigoal(self, spec) -> None:
+        if self.arrays["goal_obs"].shape[1] == 0:
+            raise ValueError(
+                f"multigoal suite for {spec.name} has no goals (goal_obs has shape {self.arrays['goal_obs'].shape})"
+            )
+        self._validate_goal(spec)
+        budget = self.arrays["budget"]
+        bad = np.flatnonzero((np.diff(budget, axis=1) <= 0).any(axis=1))
+        if bad.size:
+            raise ValueError(
+                f"suite array 'budget' must hold strictly increasing deadlines per entry; entry {int(bad[0])} "
+                f"has {budget[bad[0]].tolist()}"
+            )
+
+    def _validate_prompt(self, spec) -> None:
+        prompt_obs, prompt_action = self.arrays["prompt_obs"], self.arrays["prompt_action"]
+        if prompt_obs.shape[1] == 0:
+            raise ValueError(f"prompt suite for {spec.name} has prompts of no steps (prompt_obs {prompt_obs.shape})")
+        if prompt_action.shape[1] != prompt_obs.shape[1]:
+            raise ValueError(
+                f"suite arrays 'prompt_obs' and 'prompt_action' hold prompts of {prompt_obs.shape[1]} and "
+                f"{prompt_action.shape[1]} steps; expected the same"
+            )
+        if np.any(np.abs(prompt_action) > 1):
+            raise ValueError("suite array 'prompt_action' must lie in [-1, 1], the action space")
+        horizons, columns = self.meta.get("horizons", []), self.arrays["reference_return"].shape[1]
+        if (
+            not isinstance(horizons, (list, tuple))
+            or len(horizons) != columns
+            or not all(isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in horizons)
+        ):
+            raise ValueError(
+                f"suite meta 'horizons' must list {columns} step counts >= 1, one per column of "
+                f"'reference_return'; got {horizons!r}"
+            )
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write atomically (temporary file in the same folder, then rename)."""
@@ -183,6 +235,10 @@ def resolve_suite(suite: "str | os.PathLike | Suite | None", domain: str, task: 
     """A suite object, a path, a bundled name, or None for the bundled seed-0 suite of this task."""
     if isinstance(suite, Suite):
         loaded = suite
+        try:
+            loaded.validate()
+        except ValueError as err:
+            raise ValueError(f"suite object: {err}") from None
     else:
         name = suite_name(domain, task, kind) if suite is None else str(suite)
         candidate = Path(name)

@@ -71,7 +71,7 @@ class SuiteEnv(gym.Env):
     # -- entry choice
     def _choose(self, options: dict | None) -> tuple[dict, int | None]:
         allowed = ("index", "physics", "domain") + self.explicit_keys
-        options = check_options(options, allowed)
+        options = {k: v for k, v in check_options(options, allowed).items() if v is not None}  # None: not given
         if options.get("domain") is not None:
             if "physics" not in options:
                 raise ValueError("reset option 'domain' names the domain of a 'physics' state; give 'physics' with it")

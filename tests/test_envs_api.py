@@ -251,3 +251,39 @@ def test_advance_falls_back_to_step_on_another_dm_control_layout():
     obs, *_ = envs[0].step(action)
     fast, ended = envs[1].advance(action)
     assert np.array_equal(obs, fast) and not ended
+
+
+@pytest.mark.parametrize("action", [np.full(6, "0.1"), np.zeros(6, bool), np.zeros(6, complex)], ids=str)
+def test_a_non_numeric_action_is_refused(action):
+    env = gym.make("maskdp/walker-walk-goal-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="must be a numeric .*array of shape \\(6,\\).*got dtype"):
+        env.step(action)
+
+
+def test_seeds_past_2_32_are_taken_as_gymnasium_takes_them_and_smaller_ones_are_unchanged():
+    a, b = gym.make("maskdp/walker-walk-v0"), gym.make("maskdp/jaco-reach-v0")
+    for env in (a, b):
+        big = env.reset(seed=2**32)[0]
+        np.testing.assert_array_equal(big, env.reset(seed=2**32)[0])  # deterministic
+        assert not np.array_equal(big, env.reset(seed=2**32 + 1)[0])
+    fresh = DMControlEnv("walker", "walk")
+    np.testing.assert_array_equal(a.reset(seed=7)[0], fresh.reset(seed=7)[0])
+    import dm_control.suite
+
+    dm = dm_control.suite.load("walker", "walk", task_kwargs={"random": 7})  # dm-control's own seeding
+    dm.reset()
+    np.testing.assert_array_equal(fresh.get_physics_state(), dm.physics.get_state())
+
+
+def test_render_after_close_and_none_options_are_handled(suite_paths):
+    env = gym.make("maskdp/walker-walk-goal-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(RuntimeError, match="env was closed; make a new one"):
+        env.render()
+    env = gym.make("maskdp/walker-walk-goal-v0")
+    np.testing.assert_array_equal(
+        env.reset(options={"physics": None, "domain": None, "index": 3})[0]["observation"],
+        env.reset(options={"index": 3})[0]["observation"],
+    )

@@ -335,3 +335,85 @@ def test_prompt_ratios_leave_out_entries_where_the_expert_earned_nothing():
     assert entry_scores("prompt", [{"return": 1.0, "horizon": h}]) is None  # the suite holds no reference
     # the seed summary stays the ratio of means over every entry
     assert score("prompt", entries)["ratio"] == pytest.approx(np.mean([10.0, 0.5, 1.0]) / np.mean([12.5, 1e-127, 0.02]))
+
+
+class NeedsIds(Stateful):
+    """reset(env_ids) with no default: reset only through ids, never with none."""
+
+    def reset(self, env_ids):
+        self.seen, self.resets = 0, self.resets + 1
+
+
+class CallableStateful:
+    """The same policy as a callable with reset(), and no act()."""
+
+    def __init__(self):
+        self.inner = Stateful()
+        self.reset = self.inner.reset
+
+    def __call__(self, obs):
+        return self.inner.act(obs)
+
+
+def test_a_callable_with_reset_and_a_reset_that_needs_env_ids_are_reset_at_each_episode(suite_paths):
+    path = suite_paths[("walker", "walk", "goal")]
+    env = gym.make("maskdp/walker-walk-goal-v0", suite=path)
+    reference = [i["min_distance"] for i in run_sequential(Stateful(), env, range(3))]
+    for policy in (NeedsIds(), CallableStateful()):
+        run = run_suite(policy, "walker", "walk", "goal", suite=path, num_envs=1, limit=3, progress=False)
+        assert [e["min_distance"] for e in run["entries"]] == reference, type(policy).__name__
+
+
+def _returns(value):
+    return lambda obs: value(len(obs["observation"]))
+
+
+@pytest.mark.parametrize(
+    "policy, message",
+    [
+        (_returns(lambda n: np.zeros(6, np.float32)), r"got shape \(6,\); expected one row per env, shape \(2, 6\)"),
+        (_returns(lambda n: np.zeros(n * 6, np.float32)), r"got shape \(12,\)"),
+        (_returns(lambda n: np.zeros((n - 1, 6), np.float32)), r"got shape \(1, 6\)"),
+        (_returns(lambda n: np.zeros((n + 3, 6), np.float32)), r"got shape \(5, 6\)"),
+        (_returns(lambda n: (np.zeros((n, 6), np.float32), None)), r"got a tuple of 2; .*act and callables return"),
+        (_returns(lambda n: None), "got None; expected one row per env"),
+        (_returns(lambda n: np.full((n, 6), "0.1")), "got dtype <U3; expected float"),
+        (_returns(lambda n: np.zeros((n, 6), bool)), "got dtype bool"),
+        (_returns(lambda n: np.zeros((n, 6), complex)), "got dtype complex128"),
+    ],
+    ids=["one-action", "flat", "too-few", "too-many", "tuple", "none", "strings", "bools", "complex"],
+)
+def test_actions_the_harness_cannot_use_are_refused_with_what_it_expects(policy, message, suite_paths):
+    path = suite_paths[("walker", "walk", "goal")]
+    with pytest.raises(ValueError, match=message):
+        run_suite(policy, "walker", "walk", "goal", suite=path, num_envs=2, limit=2, progress=False)
+
+
+def test_a_predict_that_returns_the_actions_alone_is_refused():
+    class Bare:
+        def predict(self, obs, state=None, episode_start=None, deterministic=False):
+            return np.zeros((len(obs["observation"]), 6), np.float32)
+
+    with pytest.raises(ValueError, match=r"Bare.predict returned ndarray; expected \(actions, state\)"):
+        run_suite(Bare(), "walker", "walk", "goal", num_envs=2, limit=2, progress=False)
+
+
+def test_reports_of_your_own_results_name_what_they_need_and_label_what_they_show(suite_paths):
+    from maskdp_zoo.evaluation import evaluate
+    from maskdp_zoo.evaluation.report import call, comparison
+
+    kw = dict(seeds=(0,), limit=2, num_envs=2, progress=False)
+    with pytest.warns(UserWarning, match="no expert reference at horizon 30"):
+        short = evaluate(RandomPolicy(6), "walker-walk", "prompt", horizon=30, **kw)
+    full = evaluate(RandomPolicy(6), "walker-walk", "prompt", horizon=60, **kw)
+    with pytest.raises(ValueError, match=r"result\(s\) \[0, 1\] have no 'method' name"):
+        markdown([short, full])
+    short["method"], full["method"] = "mine", "mine"
+    foot = comparison([short, full]).strip().splitlines()[-1]
+    assert foot.startswith("IQM [95% stratified-bootstrap interval]") and "1 result(s) without this score" in foot
+    with pytest.raises(ValueError, match="mine on walker-walk prompt has no intervals to compare"):
+        call(short, full, lower_is_better=False)
+    from maskdp_zoo.evaluation.stats import iqm
+
+    x = np.random.default_rng(0).normal(size=7)
+    assert iqm(x) == pytest.approx(np.sort(x)[1:6].mean())  # floor(7 / 4) = 1 cut from each end

@@ -34,3 +34,12 @@ def test_the_offline_rl_example_evaluates_the_bundled_actors_in_sb3():
     for method in ("maskdp", "gpt", "scratch"):
         assert re.search(rf"1\. {method}-td3-walker-stand: [\d.]+ ± 0\.0 over 1 episodes", printed), printed
         assert f"2. {method}-td3-walker-stand in SB3's evaluate_policy" in printed
+
+
+def test_compare_bc_prints_the_readmes_comparison():
+    printed = run_example("examples/compare_bc.py")
+    assert "maskdp-walker is tied with (the intervals overlap) my BC" in printed
+    row = re.search(r"\| walker-walk \| \*\*([\d.]+ \[[\d.]+, [\d.]+\])\*\* \| ([\d.]+ \[[\d.]+, [\d.]+\]) \|", printed)
+    assert row, printed
+    readme = (ROOT / "README.md").read_text()
+    assert f"MaskDP {row.group(1)} against {row.group(2)} for a BC MLP" in " ".join(readme.split())

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -232,3 +235,42 @@ def test_bad_task_and_physics_inputs():
         env.step(np.zeros(12))
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(6, np.nan))
+
+
+def _edited(suite, **arrays):
+    from maskdp_envs.suite import Suite
+
+    return Suite(suite.kind, suite.domain, suite.task, {**suite.arrays, **arrays}, dict(suite.meta))
+
+
+def test_suite_values_an_env_cannot_play_out_are_refused_at_load(eps, tmp_path):
+    from maskdp_envs.suite import Suite
+
+    goal = generate_goal_suite(eps, "walker", "walk", seed=0, n=4)
+    multi = generate_multigoal_suite(eps, "walker", "walk", seed=0, n=4)
+    prompt = generate_prompt_suite(eps, "walker", "walk", seed=0, n=4)
+    b = goal.arrays["budget"]
+    cases = [
+        (_edited(goal, budget=np.where(np.arange(4) == 2, 0, b)), r"step counts in \[1, 1000\].*entry 2 has 0"),
+        (_edited(goal, budget=b + 1000), r"entry 0 has 10\d\d"),
+        (_edited(goal, budget=b + 0.7), "dtype float64"),
+        (_edited(goal, budget=b.astype(str)), "'budget' has dtype <U"),
+        (
+            _edited(multi, budget=multi.arrays["budget"][:, [1, 1, 0, 3, 4]]),
+            "strictly increasing deadlines per entry; entry 0",
+        ),
+        (_edited(multi, goal_obs=multi.arrays["goal_obs"][:, :0]), "has no goals"),
+        (_edited(prompt, prompt_action=prompt.arrays["prompt_action"] * 5), r"must lie in \[-1, 1\]"),
+        (_edited(prompt, reference_return=prompt.arrays["reference_return"][:, :2]), "one per column"),
+        (Suite("goal", "walker", "walk", {k: v[:0] for k, v in goal.arrays.items()}), "has no entries"),
+    ]
+    for suite, message in cases:
+        with pytest.raises(ValueError, match=message):
+            suite.validate()
+    path = Path(tmp_path) / "bad.npz"
+    np.savez(path, meta=np.array(json.dumps({**goal.meta, "kind": "goal", "domain": "walker", "task": "walk",
+             "format_version": 1})), **cases[0][0].arrays)  # fmt: skip
+    with pytest.raises(ValueError, match=r"bad.npz: suite array 'budget' must hold integer step counts"):
+        gym.make("maskdp/walker-walk-goal-v0", suite=path)
+    with pytest.raises(ValueError, match="suite object: .*dimension 1 should be 24"):  # a Suite object is checked too
+        gym.make("maskdp/walker-walk-goal-v0", suite=_edited(goal, goal_obs=goal.arrays["goal_obs"][:, :3]))

@@ -44,25 +44,37 @@ class RandomPolicy:
 
 def _step_fn(policy: Any, kind: str, num_envs: int):
     """The harness's call per step, (observations, episode starts) -> actions. `predict` gets
-    the starts (SB3's episode_start); a policy with `act` and `reset` is reset where episodes
-    start: `reset(env_ids)` if it takes them, else `reset()`, which only one env can use."""
+    the starts (SB3's episode_start); a policy with `act`, or a callable, that has `reset` is
+    reset where episodes start: `reset(env_ids)` if it takes them, else `reset()`, which only
+    one env can use."""
     if hasattr(policy, "predict"):
-        if "kind" in inspect.signature(policy.predict).parameters:  # a zoo policy: say which env this is
-            return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True, kind=kind)[0]
-        return lambda obs, starts: policy.predict(obs, episode_start=starts, deterministic=True)[0]
-    if not hasattr(policy, "act"):
-        if callable(policy):
-            return lambda obs, starts: policy(obs)
+        extra = {"kind": kind} if "kind" in inspect.signature(policy.predict).parameters else {}  # a zoo policy
+
+        def predict(obs, starts):
+            out = policy.predict(obs, episode_start=starts, deterministic=True, **extra)
+            if not (isinstance(out, tuple) and len(out) == 2):
+                got = f"a tuple of {len(out)}" if isinstance(out, tuple) else type(out).__name__
+                raise ValueError(
+                    f"{type(policy).__name__}.predict returned {got}; expected (actions, state), as SB3's predict"
+                )
+            return out[0]
+
+        return predict
+    if hasattr(policy, "act"):
+        act = policy.act
+    elif callable(policy):
+        act = policy
+    else:
         raise TypeError(f"policy must have predict() or act(), or be callable; got {type(policy).__name__}")
     reset = getattr(policy, "reset", None)
     if reset is None:
-        return lambda obs, starts: policy.act(obs)
-    if inspect.signature(reset).parameters:  # reset(env_ids)
+        return lambda obs, starts: act(obs)
+    if _takes_env_ids(reset):
 
         def step(obs, starts):
             if starts.any():
                 reset(np.flatnonzero(starts))
-            return policy.act(obs)
+            return act(obs)
 
         return step
     if num_envs > 1:
@@ -74,9 +86,41 @@ def _step_fn(policy: Any, kind: str, num_envs: int):
     def step_one(obs, starts):
         if starts[0]:
             reset()
-        return policy.act(obs)
+        return act(obs)
 
     return step_one
+
+
+def _takes_env_ids(reset) -> bool:
+    return bool(inspect.signature(reset).parameters)
+
+
+def _needs_no_arguments(fn) -> bool:
+    variadic = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
+    return all(p.default is not p.empty or p.kind in variadic for p in inspect.signature(fn).parameters.values())
+
+
+def _checked_actions(out, num_envs: int, action_dim: int, policy) -> np.ndarray:
+    """The policy's actions for one step as float32 [num_envs, action_dim], or a ValueError
+    saying what came back and what the harness expects."""
+    who = f"{type(policy).__name__}'s actions"
+    expected = (
+        f"expected one row per env, shape ({num_envs}, {action_dim}): the harness passes a batch of "
+        f"{num_envs} observation(s), one row per env, even with num_envs=1"
+    )
+    if out is None or isinstance(out, tuple):
+        got = "None" if out is None else f"a tuple of {len(out)}"
+        hint = " (predict returns (actions, state); act and callables return the actions alone)"
+        raise ValueError(f"{who}: got {got}; {expected}{hint if out is not None else ''}")
+    try:
+        raw = np.asarray(out)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{who}: got a {type(out).__name__} that is not an array; {expected}") from err
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"{who}: got dtype {raw.dtype}; expected float (or integer) values, {expected}")
+    if raw.shape != (num_envs, action_dim):
+        raise ValueError(f"{who}: got shape {raw.shape}; {expected}")
+    return raw.astype(np.float32, copy=False)
 
 
 def run_suite(
@@ -115,8 +159,9 @@ def run_suite(
     if hasattr(policy, "check_env"):
         policy.check_env(envs[0])
     step = _step_fn(policy, kind, num_envs)
-    if hasattr(policy, "reset"):
-        policy.reset()
+    if hasattr(policy, "reset") and _needs_no_arguments(policy.reset):
+        policy.reset()  # (one whose reset needs env ids gets every env's at the first step)
+    action_dim = envs[0].action_space.shape[0]
     remaining = np.array([len(o) for o in orders])
     results: dict[int, dict] = {}
     latest = [env.reset(seed=seed + k)[0] for k, env in enumerate(envs)]  # each env's observation
@@ -125,7 +170,7 @@ def run_suite(
     t0 = time.time()
     while remaining.sum() > 0:
         obs = {key: np.stack([o[key] for o in latest]) for key in latest[0]}  # fresh arrays, rows = envs
-        actions = np.asarray(step(obs, starts), dtype=np.float32)
+        actions = _checked_actions(step(obs, starts), num_envs, action_dim, policy)
         starts = np.zeros(num_envs, bool)
         # A plain loop over the envs: a done env records its final info and resets at once
         # (no wasted step). Once its entries are all done it stands still at that reset,
@@ -263,8 +308,13 @@ def evaluate(
     start: int = 0,
     suite_dir=None,
 ) -> dict:
-    """Evaluate `policy` (ours, or anything with `predict` / `act`) on `task` ("walker-walk")
-    for one kind of suite over several suite seeds. Returns per-seed scores and mean ± std.
+    """Evaluate `policy` on `task` ("walker-walk") for one kind of suite over several suite
+    seeds. Returns per-seed scores and mean ± std, and IQM and mean with 95% intervals.
+    `policy`: ours, anything with SB3's `predict` (returning (actions, state)), an object
+    with `act(obs)`, or a callable obs -> actions. Observations come batched (a dict of
+    arrays, one row per env, even with num_envs=1) and actions must be [num_envs,
+    action_dim]; a `reset(env_ids)` is called where episodes start, a `reset()` without ids
+    only with num_envs=1. For `report.markdown`, give the result a "method" name.
     `start` and `limit` pick a slice of each suite: entries start .. start + limit - 1.
     `suite_dir`: read the seeds' suites from there (`maskdp-zoo suites --out`), not the bundle.
     `threads`: torch CPU threads while it runs (default 1, see `maskdp_zoo.threads`), so the

@@ -40,6 +40,12 @@ def _center(result: dict, key: str) -> float:
 
 def call(a: dict, b: dict, lower_is_better: bool) -> str:
     """ "better" / "worse" when a's IQM interval lies entirely on one side of b's, else "overlap"."""
+    for r in (a, b):
+        if not r.get("intervals"):
+            raise ValueError(
+                f"{r.get('method', 'a result')} on {r.get('task')} {r.get('kind')} has no intervals to compare "
+                "(a prompt horizon without expert references, or an older results file)"
+            )
     (alo, ahi), (blo, bhi) = a["intervals"]["iqm"]["ci95"], b["intervals"]["iqm"]["ci95"]
     if ahi < blo:
         return "better" if lower_is_better else "worse"
@@ -196,15 +202,28 @@ def comparison(results: list[dict]) -> str:
         lines += _wide(rows, key, lower, group) + [""]
     if lines:
         seeds = sorted({tuple(r["seeds"]) for r in results})[0]
+        shown = [r for r in results if r["kind"] in KINDS and KINDS[r["kind"]][0] in r["summary"]]
+        with_intervals = [bool(r.get("intervals")) for r in shown]
         what = (
             "IQM [95% stratified-bootstrap interval] over every (suite seed, entry) score"
-            if all(r.get("intervals") for r in results)
+            if all(with_intervals)
             else "Mean ± std over suite seeds"
+            if not any(with_intervals)
+            else "IQM [95% stratified-bootstrap interval] over every (suite seed, entry) score where a cell "
+            "shows an interval, else mean ± std over suite seeds"
+        )
+        left = len(results) - len(shown)
+        note = (
+            f" {left} result(s) without this score are not in the tables (prompting at a horizon with no "
+            "expert reference has no ratio)."
+            if left
+            else ""
         )
         lines += [
             f"{what}; suite seeds {', '.join(map(str, seeds))}"
             + entries_evaluated(results)
-            + "; the best learned method of each row is in bold.",
+            + "; the best learned method of each row is in bold."
+            + note,
             "",
         ]
     return "\n".join(lines)
@@ -282,10 +301,12 @@ def targets(results: list[dict]) -> str:
     return "\n".join(["#### Targets", ""] + lines + [""]) if lines else ""
 
 
-def markdown(results: list[dict]) -> str:
-    """The comparison tables, the target check, then one detailed table per kind (rows are
-    (task, method); multi-goal per goal index)."""
-    lines = [comparison(results), calls(results), targets(results), interval_table(results), "### Details", ""]
+def markdown(results: list[dict], ours: str = "MaskDP (closed)") -> str:
+    """The comparison tables, the calls of `ours` against the other methods, the target check,
+    then one detailed table per kind (rows are (task, method); multi-goal per goal index).
+    Each result needs a "method": the name of its column (`evaluate` leaves it to you)."""
+    check_methods(results)
+    lines = [comparison(results), calls(results, ours), targets(results), interval_table(results), "### Details", ""]
     for kind in ("goal", "multigoal", "prompt"):
         rows = [r for r in results if r["kind"] == kind]
         if not rows:
@@ -334,9 +355,23 @@ def markdown(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def write(results: list[dict], out_dir: str | os.PathLike, stem: str = "results") -> tuple[Path, Path]:
+def check_methods(results: list[dict]) -> None:
+    """Refuse results that do not say which method they are (the tables' columns)."""
+    unnamed = [i for i, r in enumerate(results) if not isinstance(r.get("method"), str) or not r.get("method")]
+    if unnamed:
+        raise ValueError(
+            f"result(s) {unnamed} have no 'method' name, which the tables use as the column; "
+            'set one on each, e.g. result["method"] = "my BC"'
+        )
+
+
+def write(
+    results: list[dict], out_dir: str | os.PathLike, stem: str = "results", ours: str = "MaskDP (closed)"
+) -> tuple[Path, Path]:
+    """`<stem>.json` (the results as given) and `<stem>.md` (`markdown`) in `out_dir`."""
+    check_methods(results)
     out_dir = Path(out_dir)
     js, md = out_dir / f"{stem}.json", out_dir / f"{stem}.md"
     atomic_write_text(js, json.dumps(results, indent=2) + "\n")
-    atomic_write_text(md, markdown(results))
+    atomic_write_text(md, markdown(results, ours))
     return js, md

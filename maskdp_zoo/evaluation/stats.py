@@ -17,8 +17,8 @@ BOOTSTRAP_REPS = 2000
 
 
 def iqm(x) -> float:
-    """Mean of the middle 50% of the values (the 25%–75% quantile range, ends included in
-    proportion, as scipy's trim_mean with 25% cut at each end)."""
+    """Mean of the values left after cutting floor(n / 4) of them from each end of the sorted
+    n: scipy.stats.trim_mean(x, 0.25), which rliable's IQM is (all of them when n < 4)."""
     x = np.sort(np.asarray(x, dtype=np.float64).ravel())
     n = len(x)
     if n == 0:
