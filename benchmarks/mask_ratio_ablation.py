@@ -140,6 +140,18 @@ def report(domain: str, path: Path) -> None:
             v = [float(r["value"]) for r in rows if (r["arm"], int(r["step"]), r["kind"]) == (arm, step, kind)]
             cells.append(f"{np.mean(v):.3f}" if len(v) == n else "not measured")
         print(f"| {arm} | {step:,} | " + " | ".join(cells) + " |")
+    tasks = [f"{domain}-{t}" for t in TASKS[domain]]
+    print("\n## the same per task\n")
+    print("| arm | step | kind | " + " | ".join(tasks) + " |")
+    print("|---|---|---|" + "---|" * len(tasks))
+    for arm, step in arms:
+        for kind in KINDS:
+            value = {
+                r["task"]: float(r["value"]) for r in rows if (r["arm"], int(r["step"]), r["kind"]) == (arm, step, kind)
+            }
+            digits = 3 if kind == "prompt" else 2
+            cells = [f"{value[t]:.{digits}f}" if t in value else "" for t in tasks]
+            print(f"| {arm} | {step:,} | {kind} | " + " | ".join(cells) + " |")
 
 
 def main():

@@ -142,6 +142,16 @@ def report(domain: str, path: Path) -> None:
             v = [float(r["distance"]) for r in rows if r["arm"] == arm and r["kind"] == kind]
             cells.append(f"{np.mean(v):.2f}" if len(v) == n else "not measured")
         print(f"| {arm} | {cells[0]} | {cells[1]} |")
+    tasks = [f"{domain}-{t}" for t in TASKS[domain]]
+    print("\n## the same per task\n")
+    print("| arm | kind | " + " | ".join(tasks) + " |")
+    print("|---|---|" + "---|" * len(tasks))
+    for arm in arms(domain):
+        for kind in ("goal", "multigoal"):
+            by_task = {r["task"]: float(r["distance"]) for r in rows if r["arm"] == arm and r["kind"] == kind}
+            print(
+                f"| {arm} | {kind} | " + " | ".join(f"{by_task[t]:.2f}" if t in by_task else "" for t in tasks) + " |"
+            )
 
 
 def main():

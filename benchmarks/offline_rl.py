@@ -54,6 +54,20 @@ def curves(results_root, domain, task, method, seeds, recipe):
     return out
 
 
+def peaks(summary: dict) -> str:
+    """Each method's best periodic evaluation: the mean over its seeds at each step every seed
+    reached, and the step of the best one."""
+    lines = ["| task | method | best periodic evaluation (mean over seeds) | at step |", "|---|---|---|---|"]
+    for name, s in summary.items():
+        for method, r in s["methods"].items():
+            curves = list(r["curves"].values())
+            steps = sorted(set.intersection(*(set(c) for c in curves)))
+            means = {t: float(np.mean([c[t] for c in curves])) for t in steps}
+            best = max(means, key=means.get)
+            lines.append(f"| {name} | {method} | {means[best]:.1f} | {best:,} |")
+    return "\n".join(lines)
+
+
 def report(args, tasks) -> dict:
     recipe = FinetuneRecipe(args.steps, args.batch_size, args.eval_every, args.episodes, args.context)
     summary = {}
@@ -91,6 +105,8 @@ def report(args, tasks) -> dict:
             print(f"| {name} | {method} | {r['step']:,} | {r['mean']:.1f} ± {r['std']:.1f} | {over} | {r['seeds']} |")
         print(f"| {name} | the data's episodes (mean) | - | {s['data_mean_return']} | - | - |")
         print(f"| {name} | TD3 expert (online) | - | {s['expert_return']} | - | - |")
+    print()
+    print(peaks(summary))
     print()
     print(wide(summary, args.methods))
     print()

@@ -1,6 +1,6 @@
 """One results table per domain, from the benchmark's JSON outputs (the README's results).
 
-    python benchmarks/summary_table.py [--results results/limit100] [--before DIR]
+    python benchmarks/summary_table.py [--results results/limit100] [--before DIR] [--cells iqm|mean]
 
 Reads `<results>/<domain>-reaching/benchmark.json` and `<results>/<domain>-prompting/benchmark.json`
 (written by `maskdp-zoo benchmark ... --out results/limit100/<domain>-<reaching|prompting>`) and
@@ -12,7 +12,9 @@ the best learned method of each row by IQM is in bold. An arm (Jaco) adds, under
 row, the mean min distance of its pinch site to the goal's, in metres. The last column is closed-loop
 MaskDP's call against each other learned method: better or worse only where the two
 intervals do not overlap (`report.call`). With `--before DIR` (the same layout), each cell
-also shows the IQM in DIR.
+also shows the IQM in DIR (its mean over suite seeds where DIR's results hold no intervals).
+`--cells mean` shows mean ± std over suite seeds instead, the best by mean in bold, the
+format of results written before the intervals.
 """
 
 from __future__ import annotations
@@ -62,7 +64,7 @@ def verdict(ours: dict | None, others: dict[str, dict], lower: bool) -> str:
     return "; ".join(parts)
 
 
-def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
+def table(domain: str, rows: list[dict], before: list[dict] | None, cells_as: str = "iqm") -> str:
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     methods = [m for m in METHODS if any(r["method"] == m for r in rows)]
     out = [f"| {domain} | " + " | ".join(methods) + " | closed-loop MaskDP |", "|---|" + "---|" * (len(methods) + 1)]
@@ -71,7 +73,8 @@ def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
             cells = {m: result(rows, task, kind, horizon, m) for m in methods}
             if not any(cells.values()):
                 continue
-            learned = {m: report._center(c, metric) for m, c in cells.items() if c and m != "random"}
+            center = report._center if cells_as == "iqm" else lambda c, k: c["summary"][k]["mean"]
+            learned = {m: center(c, metric) for m, c in cells.items() if c and m != "random"}
             top = best(learned.values()) if learned else None
             texts = []
             for m in methods:
@@ -79,7 +82,10 @@ def table(domain: str, rows: list[dict], before: list[dict] | None) -> str:
                 if c is None:
                     texts.append("")
                     continue
-                text = report.cell(c, metric, digits=3 if metric == "ratio" else 2)
+                if cells_as == "iqm":
+                    text = report.cell(c, metric, digits=3 if metric == "ratio" else 2)
+                else:
+                    text = report.fmt(c["summary"], metric)
                 if m in learned and learned[m] == top:
                     text = f"**{text}**"
                 old = result(before, task, kind, horizon, m) if before is not None else None
@@ -116,6 +122,7 @@ def main():
     p.add_argument("--results", default="results/limit100")
     p.add_argument("--before", default=None, help="an older results directory of the same layout, to compare with")
     p.add_argument("--domains", nargs="+", default=["walker", "cheetah", "quadruped", "jaco"])
+    p.add_argument("--cells", choices=["iqm", "mean"], default="iqm", help="IQM [95%% interval] or mean ± std")
     args = p.parse_args()
     for domain in args.domains:
         rows = load(Path(args.results), domain)
@@ -123,7 +130,7 @@ def main():
             print(f"{domain}: no results under {args.results}\n")
             continue
         before = load(Path(args.before), domain) if args.before else None
-        print(table(domain, rows, before) + "\n")
+        print(table(domain, rows, before, args.cells) + "\n")
 
 
 if __name__ == "__main__":

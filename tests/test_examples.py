@@ -43,3 +43,16 @@ def test_compare_bc_prints_the_readmes_comparison():
     assert row, printed
     readme = (ROOT / "README.md").read_text()
     assert f"MaskDP {row.group(1)} against {row.group(2)} for a BC MLP" in " ".join(readme.split())
+
+
+def test_the_rebuild_tables_in_the_docs_are_what_summary_table_prints():
+    printed = run_example(
+        "benchmarks/summary_table.py", "--before", "docs/data/first-suites", "--cells", "mean", "--domains", "walker",
+        "cheetah", "quadruped",
+    )  # fmt: skip
+    doc = (ROOT / "docs" / "reproducibility.md").read_text()
+    rows = [line for line in doc.splitlines() if "(was " in line]
+    assert len(rows) == 21
+    printed_rows = {"|".join(line.split("|")[:8]) for line in printed.splitlines()}  # less the calls column
+    for row in rows:
+        assert "|".join(row.split("|")[:8]) in printed_rows, row
