@@ -74,6 +74,9 @@ _SCHEMA = {
 }
 
 
+_SIZE_NAMES = {"K": "the number of goals (K)", "C": "the prompt's length (C)", "H": "the number of horizons (H)"}
+
+
 @dataclass
 class Suite:
     """A loaded suite: `arrays[key][i]` is entry i; `meta` says what it is and where it came from."""
@@ -104,6 +107,7 @@ class Suite:
         spec = task_spec(self.domain, self.task)
         dims = {"D": spec.obs_dim, "P": spec.physics_dim, "A": spec.action_dim}
         n = len(self.arrays.get("start_obs", ()))
+        sizes: dict[str, tuple[str, int]] = {}  # K, C, H: the first array that fixed each
         for key, trailing in _SCHEMA[self.kind].items():
             if key not in self.arrays:
                 raise ValueError(
@@ -119,6 +123,13 @@ class Suite:
                         f"suite array {key!r} has shape {arr.shape}; dimension {axis} should be "
                         f"{dims[sym]} ({sym}) for {spec.name}: is this a suite for another task?"
                     )
+                if sym not in dims:
+                    first, size = sizes.setdefault(sym, (key, arr.shape[axis]))
+                    if arr.shape[axis] != size:
+                        raise ValueError(
+                            f"suite arrays {first!r} and {key!r} disagree on {_SIZE_NAMES[sym]}: "
+                            f"{size} against {arr.shape[axis]}"
+                        )
             if arr.dtype.kind not in "fiu":
                 raise ValueError(f"suite array {key!r} has dtype {arr.dtype}; expected numbers")
             if arr.dtype.kind == "f" and not np.isfinite(arr).all():
@@ -159,18 +170,13 @@ class Suite:
         prompt_obs, prompt_action = self.arrays["prompt_obs"], self.arrays["prompt_action"]
         if prompt_obs.shape[1] == 0:
             raise ValueError(f"prompt suite for {spec.name} has prompts of no steps (prompt_obs {prompt_obs.shape})")
-        if prompt_action.shape[1] != prompt_obs.shape[1]:
-            raise ValueError(
-                f"suite arrays 'prompt_obs' and 'prompt_action' hold prompts of {prompt_obs.shape[1]} and "
-                f"{prompt_action.shape[1]} steps; expected the same"
-            )
         if np.any(np.abs(prompt_action) > 1):
             raise ValueError("suite array 'prompt_action' must lie in [-1, 1], the action space")
         horizons, columns = self.meta.get("horizons", []), self.arrays["reference_return"].shape[1]
         if (
-            not isinstance(horizons, (list, tuple))
+            not isinstance(horizons, (list, tuple, np.ndarray))
             or len(horizons) != columns
-            or not all(isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in horizons)
+            or not all(isinstance(h, (int, np.integer)) and not isinstance(h, bool) and h >= 1 for h in horizons)
         ):
             raise ValueError(
                 f"suite meta 'horizons' must list {columns} step counts >= 1, one per column of "
@@ -190,7 +196,15 @@ class Suite:
             "task": self.task,
             "format_version": FORMAT_VERSION,
         }
-        return write_npz(path, {"meta": np.array(json.dumps(meta, sort_keys=True)), **self.arrays})
+        text = json.dumps(meta, sort_keys=True, default=_json_value)
+        return write_npz(path, {"meta": np.array(text), **self.arrays})
+
+
+def _json_value(value):
+    """numpy values in a suite's meta (horizons given as an array) as JSON's own."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    raise TypeError(f"suite meta value {value!r} ({type(value).__name__}) cannot be written as JSON")
 
 
 def suite_name(domain: str, task: str, kind: str, seed: int = 0) -> str:

@@ -377,7 +377,7 @@ def _returns(value):
         (_returns(lambda n: np.zeros((n + 3, 6), np.float32)), r"got shape \(5, 6\)"),
         (_returns(lambda n: (np.zeros((n, 6), np.float32), None)), r"got a tuple of 2; .*act and callables return"),
         (_returns(lambda n: None), "got None; expected one row per env"),
-        (_returns(lambda n: np.full((n, 6), "0.1")), "got dtype <U3; expected float"),
+        (_returns(lambda n: np.full((n, 6), "0.1")), "got dtype <U3; they must be numbers"),
         (_returns(lambda n: np.zeros((n, 6), bool)), "got dtype bool"),
         (_returns(lambda n: np.zeros((n, 6), complex)), "got dtype complex128"),
     ],
@@ -417,3 +417,43 @@ def test_reports_of_your_own_results_name_what_they_need_and_label_what_they_sho
 
     x = np.random.default_rng(0).normal(size=7)
     assert iqm(x) == pytest.approx(np.sort(x)[1:6].mean())  # floor(7 / 4) = 1 cut from each end
+
+
+def test_a_reset_with_keyword_options_only_is_called_without_ids_and_tensors_and_lists_are_taken(suite_paths):
+    import torch
+
+    path = suite_paths[("walker", "walk", "goal")]
+    zeros = lambda obs: np.zeros((len(obs["observation"]), 6), np.float32)  # noqa: E731
+    reference = run_suite(zeros, "walker", "walk", "goal", suite=path, num_envs=1, limit=2, progress=False)
+
+    class KeywordReset:
+        def __init__(self):
+            self.resets = 0
+
+        def __call__(self, obs):
+            return torch.zeros(len(obs["observation"]), 6, requires_grad=True)  # a tensor that needs grad
+
+        def reset(self, *, seed=None):
+            self.resets += 1
+
+    class ListPredict:
+        def predict(self, obs, state=None, episode_start=None, deterministic=False):
+            return [zeros(obs).tolist(), None]
+
+    policy = KeywordReset()
+    for p in (policy, ListPredict()):
+        run = run_suite(p, "walker", "walk", "goal", suite=path, num_envs=1, limit=2, progress=False)
+        assert run["entries"] == reference["entries"], type(p).__name__
+    assert policy.resets == 3  # before, and at each episode start (reset(), not reset(ids))
+    with pytest.raises(ValueError, match=r"reset\(\) takes no env ids"):
+        run_suite(KeywordReset(), "walker", "walk", "goal", suite=path, num_envs=2, limit=2, progress=False)
+
+
+def test_a_comparison_with_no_scored_cells_prints_no_table(suite_paths):
+    from maskdp_zoo.evaluation import evaluate
+    from maskdp_zoo.evaluation.report import comparison
+
+    with pytest.warns(UserWarning, match="no expert reference"):
+        short = evaluate(RandomPolicy(6), "walker-walk", "prompt", seeds=(0,), limit=1, horizon=30, progress=False)
+    short["method"] = "mine"
+    assert comparison([short]) == ""

@@ -259,7 +259,10 @@ def test_suite_values_an_env_cannot_play_out_are_refused_at_load(eps, tmp_path):
             _edited(multi, budget=multi.arrays["budget"][:, [1, 1, 0, 3, 4]]),
             "strictly increasing deadlines per entry; entry 0",
         ),
-        (_edited(multi, goal_obs=multi.arrays["goal_obs"][:, :0]), "has no goals"),
+        (
+            _edited(multi, **{k: multi.arrays[k][:, :0] for k in ("goal_obs", "goal_physics", "offset", "budget")}),
+            "no goals",
+        ),
         (_edited(prompt, prompt_action=prompt.arrays["prompt_action"] * 5), r"must lie in \[-1, 1\]"),
         (_edited(prompt, reference_return=prompt.arrays["reference_return"][:, :2]), "one per column"),
         (Suite("goal", "walker", "walk", {k: v[:0] for k, v in goal.arrays.items()}), "has no entries"),
@@ -274,3 +277,14 @@ def test_suite_values_an_env_cannot_play_out_are_refused_at_load(eps, tmp_path):
         gym.make("maskdp/walker-walk-goal-v0", suite=path)
     with pytest.raises(ValueError, match="suite object: .*dimension 1 should be 24"):  # a Suite object is checked too
         gym.make("maskdp/walker-walk-goal-v0", suite=_edited(goal, goal_obs=goal.arrays["goal_obs"][:, :3]))
+
+
+def test_a_multigoal_suite_whose_arrays_disagree_on_the_goals_is_refused_and_numpy_horizons_are_taken(eps, tmp_path):
+    multi = generate_multigoal_suite(eps, "walker", "walk", seed=0, n=4)
+    cut = _edited(multi, budget=multi.arrays["budget"][:, :3], offset=multi.arrays["offset"][:, :3])
+    with pytest.raises(ValueError, match=r"'goal_obs' and 'offset' disagree on the number of goals \(K\): 5 against 3"):
+        cut.validate()
+    prompt = generate_prompt_suite(eps, "walker", "walk", seed=0, n=4)
+    prompt.meta["horizons"] = np.array([20, 40, 60])
+    prompt.validate()
+    assert load_suite(prompt.save(tmp_path / "p.npz")).horizons == (20, 40, 60)

@@ -526,7 +526,7 @@ def test_a_run_stopped_before_its_first_checkpoint_starts_again_and_replays_an_u
     with pytest.raises(_Stop):  # at step 500: logs at 300, no checkpoint yet
         train(run(tmp_path / "b"), TINY, log=lambda s: None, recorder=_StoppingRecorder(tmp_path / "b" / "ep", 5))
     assert (tmp_path / "b" / "run" / "eval.csv").exists() and load_checkpoint(tmp_path / "b" / "run") is None
-    with pytest.raises(ValueError, match="no run.json of walker-walk with seed 1; remove the directory"):
+    with pytest.raises(ValueError, match="is not a run of walker-walk with seed 1 stopped before its first checkpoint"):
         train(run(tmp_path / "b", seed=1), TINY, log=lambda s: None)
     lines = []
     again = train(run(tmp_path / "b"), TINY, log=lines.append, recorder=EpisodeRecorder(tmp_path / "b" / "ep"))
@@ -576,3 +576,28 @@ def test_recorded_training_episodes_name_their_run_and_refuse_another_collection
     assert "already holds 4 episodes of another collection" in capsys.readouterr().err
     assert not (tmp_path / "other").exists() and read_metadata(tmp_path / "ep")["episodes"] == 4
     assert main(["collect", "--task", "walker-walk", "--episodes", "1", "--out", str(tmp_path / "ep")]) == 2
+
+
+def test_a_run_whose_checkpoints_are_gone_is_not_taken_for_one_stopped_before_its_first(tmp_path):
+    from maskdp_zoo.data import write_episode
+    from maskdp_zoo.data.record import EpisodeRecorder
+    from maskdp_zoo.experts.runs import sessions
+
+    train(_run(tmp_path, steps=600), TINY, log=lambda s: None)  # checkpoints at 300 and 600
+    for path in (tmp_path / "run").glob("checkpoint*"):
+        path.unlink()
+    with pytest.raises(ValueError, match="is not a run of walker-walk with seed 0 stopped before its first checkpoint"):
+        train(_run(tmp_path, steps=900), TINY, log=lambda s: None)
+    assert len(sessions(tmp_path / "run")) == 1 and (tmp_path / "run" / "eval.csv").exists()  # nothing deleted
+    old = tmp_path / "recorded"  # what an older version recorded: episodes, no metadata.json
+    write_episode(old, 0, {k: v for k, v in read_first_episode().items()})
+    with pytest.raises(ValueError, match="no metadata.json"):
+        EpisodeRecorder(old, {"source": "train-expert"})
+    EpisodeRecorder(old, {"source": "train-expert"}, resuming=True)  # the run it belongs to goes on
+
+
+def read_first_episode():
+    from maskdp_zoo.data import episode_paths, read_episode
+    from maskdp_zoo.data.recipes import data_root
+
+    return read_episode(episode_paths(next(data_root().glob("walker-*/mixed")))[0])

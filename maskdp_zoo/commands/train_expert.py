@@ -214,8 +214,9 @@ def run(args) -> int:
 
         from maskdp_zoo.data.record import EpisodeRecorder
 
-        recipe = {"source": "train-expert", "domain": domain, "task": task}
-        recorder = EpisodeRecorder(args.record_episodes, {**recipe, "run_dir": str(Path(run_cfg.run_dir).resolve())})
+        run_dir = Path(run_cfg.run_dir).resolve()
+        recipe = {"source": "train-expert", "domain": domain, "task": task, "run_dir": str(run_dir)}
+        recorder = EpisodeRecorder(args.record_episodes, recipe, resuming=(run_dir / "run.json").exists())
     result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir), recorder=recorder)
     return 130 if result.stopped == "signal" else 0
 

@@ -116,14 +116,18 @@ def write_metadata(directory: str | os.PathLike, meta: dict) -> Path:
     return atomic_write(Path(directory) / METADATA_FILE, lambda tmp: Path(tmp).write_text(text))
 
 
-def check_continues(directory: str | os.PathLike, recipe: dict) -> None:
+def check_continues(directory: str | os.PathLike, recipe: dict, unrecorded_ok: bool = False) -> None:
     """A folder that already holds episodes takes more only from the same collection (every
     field of `recipe` as its metadata.json records it, e.g. the same task, policy, noise and
-    seed with a later start index); anything else would mix two datasets under one record."""
+    seed with a later start index); anything else would mix two datasets under one record.
+    `unrecorded_ok`: episodes with no metadata.json at all are taken as the collection's own
+    (a recording an older version made, which kept no record)."""
     held = episode_paths(directory) if Path(directory).is_dir() else []
     if not held:
         return
     meta = read_metadata(directory)
+    if not meta and unrecorded_ok:
+        return
     if not meta:
         raise ValueError(
             f"{directory} already holds {len(held)} episodes and no metadata.json saying how they were "

@@ -19,12 +19,14 @@ class EpisodeRecorder:
 
     With a `recipe` (what identifies the collection, e.g. the task and the run), the folder
     gets a metadata.json recording it and the episodes it holds, updated after each episode;
-    a folder holding another collection's episodes is refused before anything is written."""
+    a folder holding another collection's episodes is refused before anything is written.
+    `resuming`: the run continues one begun before, so episodes with no record at all are its
+    own, recorded by a version that kept none."""
 
-    def __init__(self, directory: str | os.PathLike, recipe: dict | None = None):
+    def __init__(self, directory: str | os.PathLike, recipe: dict | None = None, resuming: bool = False):
         self.directory = Path(directory)
         if recipe is not None:
-            check_continues(self.directory, recipe)
+            check_continues(self.directory, recipe, unrecorded_ok=resuming)
         self.directory.mkdir(parents=True, exist_ok=True)
         self.recipe = recipe
         self._rows: dict[str, list] | None = None

@@ -52,8 +52,8 @@ def _step_fn(policy: Any, kind: str, num_envs: int):
 
         def predict(obs, starts):
             out = policy.predict(obs, episode_start=starts, deterministic=True, **extra)
-            if not (isinstance(out, tuple) and len(out) == 2):
-                got = f"a tuple of {len(out)}" if isinstance(out, tuple) else type(out).__name__
+            if not (isinstance(out, (tuple, list)) and len(out) == 2):
+                got = f"a {type(out).__name__} of {len(out)}" if isinstance(out, (tuple, list)) else type(out).__name__
                 raise ValueError(
                     f"{type(policy).__name__}.predict returned {got}; expected (actions, state), as SB3's predict"
                 )
@@ -92,12 +92,19 @@ def _step_fn(policy: Any, kind: str, num_envs: int):
 
 
 def _takes_env_ids(reset) -> bool:
-    return bool(inspect.signature(reset).parameters)
+    """Whether `reset` takes env ids: a positional parameter (keyword-only ones and **kwargs
+    are options, such as a seed, not ids)."""
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    return any(p.kind in positional or p.kind is inspect.Parameter.VAR_POSITIONAL for p in _parameters(reset))
+
+
+def _parameters(fn) -> list:
+    return list(inspect.signature(fn).parameters.values())
 
 
 def _needs_no_arguments(fn) -> bool:
     variadic = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)
-    return all(p.default is not p.empty or p.kind in variadic for p in inspect.signature(fn).parameters.values())
+    return all(p.default is not p.empty or p.kind in variadic for p in _parameters(fn))
 
 
 def _checked_actions(out, num_envs: int, action_dim: int, policy) -> np.ndarray:
@@ -108,6 +115,8 @@ def _checked_actions(out, num_envs: int, action_dim: int, policy) -> np.ndarray:
         f"expected one row per env, shape ({num_envs}, {action_dim}): the harness passes a batch of "
         f"{num_envs} observation(s), one row per env, even with num_envs=1"
     )
+    if hasattr(out, "detach") and hasattr(out, "numpy"):  # a torch tensor, perhaps one that requires grad
+        out = out.detach().cpu().numpy()
     if out is None or isinstance(out, tuple):
         got = "None" if out is None else f"a tuple of {len(out)}"
         hint = " (predict returns (actions, state); act and callables return the actions alone)"
@@ -117,7 +126,7 @@ def _checked_actions(out, num_envs: int, action_dim: int, policy) -> np.ndarray:
     except (TypeError, ValueError) as err:
         raise ValueError(f"{who}: got a {type(out).__name__} that is not an array; {expected}") from err
     if raw.dtype.kind not in "fiu":
-        raise ValueError(f"{who}: got dtype {raw.dtype}; expected float (or integer) values, {expected}")
+        raise ValueError(f"{who}: got dtype {raw.dtype}; they must be numbers (float or integer)")
     if raw.shape != (num_envs, action_dim):
         raise ValueError(f"{who}: got shape {raw.shape}; {expected}")
     return raw.astype(np.float32, copy=False)
@@ -159,7 +168,7 @@ def run_suite(
     if hasattr(policy, "check_env"):
         policy.check_env(envs[0])
     step = _step_fn(policy, kind, num_envs)
-    if hasattr(policy, "reset") and _needs_no_arguments(policy.reset):
+    if getattr(policy, "reset", None) is not None and _needs_no_arguments(policy.reset):
         policy.reset()  # (one whose reset needs env ids gets every env's at the first step)
     action_dim = envs[0].action_space.shape[0]
     remaining = np.array([len(o) for o in orders])

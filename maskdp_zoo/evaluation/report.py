@@ -190,7 +190,8 @@ def comparison(results: list[dict]) -> str:
         ),
     ):
         rows = [r for r in results if r["kind"] == kind]
-        if not rows:
+        body = _wide(rows, key, lower, group) if rows else []
+        if not body:  # nothing of this kind, or nothing with this score
             continue
         methods = _methods(rows)
         lines += [
@@ -199,7 +200,7 @@ def comparison(results: list[dict]) -> str:
             "| " + " | ".join(head + methods) + " |",
             "|" + "---|" * (len(head) + len(methods)),
         ]
-        lines += _wide(rows, key, lower, group) + [""]
+        lines += body + [""]
     if lines:
         seeds = sorted({tuple(r["seeds"]) for r in results})[0]
         shown = [r for r in results if r["kind"] in KINDS and KINDS[r["kind"]][0] in r["summary"]]

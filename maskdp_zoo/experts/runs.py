@@ -15,7 +15,7 @@ import torch
 from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.export import Exporter
 from maskdp_zoo.experts.td3 import TD3Agent, TD3Config
-from maskdp_zoo.fileio import atomic_write_text, cut_csv
+from maskdp_zoo.fileio import atomic_write_text, cut_csv, read_csv
 from maskdp_zoo.training.checkpoint import read_training_state, remove_stale_temporaries, save_state
 
 CHECKPOINT_FORMAT = 1
@@ -92,8 +92,9 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
         leftovers = [p.name for p in (run_dir / "eval.csv", run_dir / "metrics.csv") if p.exists()]
         if leftovers and not stopped_before_checkpoint(run):
             raise ValueError(
-                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json, and no run.json of "
-                f"{run.domain}-{run.task} with seed {run.seed}; remove the directory or choose another --run-dir"
+                f"{run_dir} has logs ({', '.join(leftovers)}) but no checkpoint.json, and is not a run of "
+                f"{run.domain}-{run.task} with seed {run.seed} stopped before its first checkpoint (step "
+                f"{run.checkpoint_every}); remove the directory or choose another --run-dir"
             )
         if leftovers:  # the same run, stopped before its first checkpoint: it starts again
             log(f"{run_dir}: stopped before its first checkpoint; starting again from step 0")
@@ -148,13 +149,21 @@ def sessions(run_dir) -> list[dict]:
 
 
 def stopped_before_checkpoint(run) -> bool:
-    """Whether `run.run_dir` holds this run (its run.json: the same task and seed) stopped
-    before its first checkpoint, which a fresh start replays step for step."""
-    path = Path(run.run_dir) / "run.json"
+    """Whether `run.run_dir` holds this run stopped before its first checkpoint, which a fresh
+    start replays step for step: its run.json has the same task and seed and only sessions
+    that started at step 0, and its logs end before `run.checkpoint_every` (logs past it mean
+    checkpoints that are gone, not a run that never made one)."""
+    run_dir = Path(run.run_dir)
+    path = run_dir / "run.json"
     if not path.exists():
         return False
     info = json.loads(path.read_text())
-    return (info.get("domain"), info.get("task"), info.get("seed")) == (run.domain, run.task, run.seed)
+    if (info.get("domain"), info.get("task"), info.get("seed")) != (run.domain, run.task, run.seed):
+        return False
+    if any(int(s.get("start_step", 0)) != 0 for s in info.get("sessions", [])):
+        return False
+    logged = [int(float(r["step"])) for name in ("eval.csv", "metrics.csv") for r in read_csv(run_dir / name)]
+    return max(logged, default=0) < int(run.checkpoint_every)
 
 
 def already_done(run, state: RunState, meta: dict | None, log) -> bool:
