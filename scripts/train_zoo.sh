@@ -24,7 +24,7 @@ queue() {
     read -r domain model <<< "$spec"
     echo "[$(date '+%F %T')] $model-$domain: steps ${STEPS:-recipe}, batch ${BATCH:-recipe}, lr ${LR:-recipe}"
     nice -n "$NICE" maskdp-zoo train-zoo --domain "$domain" --model "$model" ${STEPS:+--steps "$STEPS"} \
-      ${BATCH:+--batch-size "$BATCH"} ${LR:+--lr "$LR"} --threads 1 ${SNAPSHOT_AT:+--snapshot-at "$SNAPSHOT_AT"} >> "runs/zoo/$model-$domain.log" 2>&1
+      ${BATCH:+--batch-size "$BATCH"} ${LR:+--lr "$LR"} --threads 1 --overwrite-bundled ${SNAPSHOT_AT:+--snapshot-at "$SNAPSHOT_AT"} >> "runs/zoo/$model-$domain.log" 2>&1
     echo "[$(date '+%F %T')] $model-$domain exited with $?"
   done
 }

@@ -116,7 +116,7 @@ def test_dataset_windows_pair_each_state_with_its_action(episodes_dir):
     np.testing.assert_array_equal(s, s2)
     st = ds.state_stats()
     assert st.mean.shape == (24,) and np.all(st.std > 0)
-    with pytest.raises(ValueError, match="exceeds the shortest episode"):
+    with pytest.raises(ValueError, match="exceeds every episode"):
         ds.sample(1, 2000, np.random.default_rng(0))
 
 

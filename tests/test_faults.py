@@ -68,7 +68,7 @@ def test_ctrl_c_finishes_the_step_checkpoints_it_and_resumes_exactly(dataset, wh
 
     def interrupted_at_step_3(*args):  # the signal arrives in the middle of step 3
         batch = draws(*args)
-        if policy.__dict__.setdefault("_draws", 0) == 2:
+        if policy.__dict__.setdefault("_draws", 0) == 3:  # draw 0 is fit's probe of the data, before step 1
             os.kill(os.getpid(), signal.SIGINT)
         policy.__dict__["_draws"] += 1
         return batch
@@ -643,3 +643,41 @@ def gym_goal_env(task: str):
     import gymnasium as gym
 
     return gym.make(f"maskdp/{task}-goal-v0").unwrapped
+
+
+def test_a_run_past_the_steps_asked_and_a_fresh_run_into_a_used_run_dir_are_refused(dataset, tmp_path):
+    policy = make_policy()
+    fit(policy, dataset, steps=4, run_dir=tmp_path, snapshot_at=(2,), **FAST)
+    before = {p.name: p.read_bytes() for p in tmp_path.glob("checkpoint*")}
+    again = make_policy()
+    with pytest.raises(ValueError, match="is at step 4, past steps=2: nothing to train"):
+        fit(again, dataset, steps=2, run_dir=tmp_path, **FAST)
+    assert same_weights(again, make_policy())  # refused before the checkpoint was loaded into it
+    with pytest.raises(ValueError, match="holds another run's checkpoints or snapshots; resume=False"):
+        fit(make_policy(), dataset, steps=2, run_dir=tmp_path, resume=False, **FAST)
+    assert {p.name: p.read_bytes() for p in tmp_path.glob("checkpoint*")} == before
+
+
+def test_episodes_too_short_for_the_window_are_never_sampled_and_all_short_is_refused_up_front(dataset, tmp_path):
+    episodes = [
+        {"observation": s, "action": a, "reward": r}
+        for s, a, r in zip(dataset.states, dataset.actions, dataset.rewards)
+    ]
+    short = {k: v[:11] for k, v in episodes[0].items()}  # 10 steps, under the tiny preset's window
+    mixed = TrajectoryDataset([*episodes, short])
+    with pytest.warns(UserWarning, match=r"1 of \d+ episodes are shorter than the 16-step window"):
+        s, _ = mixed.sample(64, 16, np.random.default_rng(0))
+    plain, _ = TrajectoryDataset(episodes).sample(64, 16, np.random.default_rng(0))
+    np.testing.assert_array_equal(s, plain)  # the same draws as without the short episode
+    with pytest.raises(ValueError, match="exceeds every episode .* at least 16 steps"):
+        fit(make_policy(), TrajectoryDataset([short]), steps=2, run_dir=tmp_path / "r", **FAST)
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_garbage_episode_file_is_named_without_numpys_pickle_advice(tmp_path):
+    from maskdp_zoo.data import read_episode
+
+    path = tmp_path / "episode_000001_1000.npz"
+    path.write_bytes(b"not an archive at all" * 10)
+    with pytest.raises(ValueError, match="not a readable .npz episode .*: it is not a zip archive$"):
+        read_episode(path)

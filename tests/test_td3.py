@@ -576,10 +576,15 @@ def test_recorded_training_episodes_name_their_run_and_refuse_another_collection
     assert "already holds 4 episodes of another collection" in capsys.readouterr().err
     assert not (tmp_path / "other").exists() and read_metadata(tmp_path / "ep")["episodes"] == 4
     assert main(["collect", "--task", "walker-walk", "--episodes", "1", "--out", str(tmp_path / "ep")]) == 2
+    assert read_metadata(tmp_path / "ep")["seed"] == 0
+    shutil.rmtree(tmp_path / "run")  # the run is gone; another seed in its folder is another collection
+    capsys.readouterr()
+    assert main([*argv(tmp_path / "run", 300), "--seed", "1"]) == 2
+    assert "'seed': (0, 1)" in capsys.readouterr().err
 
 
-def test_a_run_whose_checkpoints_are_gone_is_not_taken_for_one_stopped_before_its_first(tmp_path):
-    from maskdp_zoo.data import write_episode
+def test_a_run_whose_checkpoints_are_gone_is_not_taken_for_one_stopped_before_its_first(tmp_path, walker_episodes):
+    from maskdp_zoo.data import read_episodes, write_episode
     from maskdp_zoo.data.record import EpisodeRecorder
     from maskdp_zoo.experts.runs import sessions
 
@@ -590,14 +595,7 @@ def test_a_run_whose_checkpoints_are_gone_is_not_taken_for_one_stopped_before_it
         train(_run(tmp_path, steps=900), TINY, log=lambda s: None)
     assert len(sessions(tmp_path / "run")) == 1 and (tmp_path / "run" / "eval.csv").exists()  # nothing deleted
     old = tmp_path / "recorded"  # what an older version recorded: episodes, no metadata.json
-    write_episode(old, 0, {k: v for k, v in read_first_episode().items()})
+    write_episode(old, 0, read_episodes(walker_episodes)[0])
     with pytest.raises(ValueError, match="no metadata.json"):
         EpisodeRecorder(old, {"source": "train-expert"})
     EpisodeRecorder(old, {"source": "train-expert"}, resuming=True)  # the run it belongs to goes on
-
-
-def read_first_episode():
-    from maskdp_zoo.data import episode_paths, read_episode
-    from maskdp_zoo.data.recipes import data_root
-
-    return read_episode(episode_paths(next(data_root().glob("walker-*/mixed")))[0])

@@ -327,7 +327,7 @@ def test_benchmark_skips_a_domain_without_zoo_models(zoo):
     )
 
 
-def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tmp_path):
+def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tmp_path, capsys):
     argv = [
         "train-zoo",
         "--domain",
@@ -349,7 +349,9 @@ def test_train_zoo_cli_trains_on_the_named_device_and_exports_to_the_cpu(zoo, tm
         "--device",
         "cpu",
     ]
-    assert cli(argv) == 0
+    assert cli(argv) == 2  # it would replace the bundled model
+    assert "replaces the bundled goal-mlp-cheetah; pass --export-root" in capsys.readouterr().err
+    assert cli([*argv, "--overwrite-bundled"]) == 0
     training = json.loads((zoo / "checkpoints" / "goal-mlp-cheetah" / "training.json").read_text())
     assert training["device"] == "cpu" and training["lr"] == 2e-3
     assert type(maskdp_zoo.from_pretrained("goal-mlp-cheetah")).__name__ == "GoalMLP"

@@ -213,9 +213,11 @@ def run(args) -> int:
         from pathlib import Path
 
         from maskdp_zoo.data.record import EpisodeRecorder
+        from maskdp_zoo.experts.runs import run_seed
 
         run_dir = Path(run_cfg.run_dir).resolve()
-        recipe = {"source": "train-expert", "domain": domain, "task": task, "run_dir": str(run_dir)}
+        seed = run_seed(run_dir, run_cfg.seed)  # a resumed run keeps its own seed, whatever --seed says
+        recipe = {"source": "train-expert", "domain": domain, "task": task, "run_dir": str(run_dir), "seed": seed}
         recorder = EpisodeRecorder(args.record_episodes, recipe, resuming=(run_dir / "run.json").exists())
     result = train(run_cfg, overrides, handle_signals=True, exporter=Exporter(run_cfg.export_dir), recorder=recorder)
     return 130 if result.stopped == "signal" else 0

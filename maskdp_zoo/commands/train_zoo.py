@@ -83,6 +83,11 @@ def add_arguments(p):
         help="export to <export-root>/<model>-<domain> instead of the bundled checkpoints/ (experiments)",
     )
     p.add_argument(
+        "--overwrite-bundled",
+        action="store_true",
+        help="without --export-root, replace bundled models of the same name (refused otherwise)",
+    )
+    p.add_argument(
         "--snapshot-at",
         type=step_list,
         default=[],
@@ -135,6 +140,17 @@ def run(args) -> int:
             args.export_root or bundled_dir(),
         ),
     )
+    if args.export_root is None and not args.overwrite_bundled:
+        from maskdp_zoo.zoo.train import zoo_name
+
+        there = [
+            n for m in args.model if (bundled_dir() / (n := zoo_name(m, args.domain, args.data, args.scale))).is_dir()
+        ]
+        if there:
+            raise SystemExit(
+                f"without --export-root the export replaces the bundled {', '.join(there)}; pass --export-root DIR, "
+                "or --overwrite-bundled to retrain the bundled models"
+            )
     if args.threads:
         torch.set_num_threads(args.threads)
     device = args.device or ("cuda" if torch.cuda.is_available() else "cpu")

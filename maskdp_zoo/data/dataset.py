@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -50,6 +51,7 @@ class TrajectoryDataset:
         self.task_ids = np.zeros(len(episodes), np.int64) if task_ids is None else np.asarray(task_ids, np.int64)
         self.task_names = list(task_names)
         self.lengths = np.array([len(s) - 1 for s in self.states])  # steps per episode
+        self._warned_short: set[int] = set()  # window lengths some episodes are too short for (warned once)
 
     def check_values(self, action_bound: float = 1.0) -> None:
         """Raise a ValueError naming the episode if a state, action or reward is NaN/inf, or an
@@ -127,10 +129,22 @@ class TrajectoryDataset:
         return self.states[episode][i - 1 : i - 1 + T], self.actions[episode][i : i + T]
 
     def sample(self, batch_size: int, T: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """B windows drawn uniformly over all valid (episode, start) pairs: states [B, T, D], actions [B, T, A]."""
-        if T > self.lengths.min():
-            raise ValueError(f"window length T={T} exceeds the shortest episode ({self.lengths.min()} steps)")
-        counts = self.lengths - T + 1
+        """B windows drawn uniformly over all valid (episode, start) pairs: states [B, T, D], actions [B, T, A].
+        Episodes shorter than T steps hold no window and are never drawn (a warning says so, once per T)."""
+        counts = np.maximum(self.lengths - T + 1, 0)
+        if not counts.any():
+            raise ValueError(
+                f"window length T={T} exceeds every episode (the longest has {self.lengths.max()} steps); "
+                f"this model needs episodes of at least {T} steps"
+            )
+        short = np.flatnonzero(counts == 0)
+        if short.size and T not in self._warned_short:
+            self._warned_short.add(T)
+            warnings.warn(
+                f"{short.size} of {len(self.lengths)} episodes are shorter than the {T}-step window and are never "
+                f"sampled (episode {int(short[0])} has {int(self.lengths[short[0]])} steps)",
+                stacklevel=3,
+            )
         flat = rng.integers(0, counts.sum(), size=batch_size)
         ep = np.searchsorted(np.cumsum(counts), flat, side="right")
         start = flat - np.concatenate([[0], np.cumsum(counts)[:-1]])[ep] + 1

@@ -79,7 +79,9 @@ def read_episode(path: str | os.PathLike, dims: tuple[int, int, int] | None = No
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, zlib.error) as err:
         if isinstance(err, FileNotFoundError):
             raise
-        raise EpisodeFormatError(f"{path}: not a readable .npz episode (truncated or corrupt): {err}") from err
+        # numpy takes any file that is not a zip archive for a pickle, whose advice does not apply
+        detail = "it is not a zip archive" if "allow_pickle" in str(err) else str(err)
+        raise EpisodeFormatError(f"{path}: not a readable .npz episode (truncated or corrupt): {detail}") from err
     validate_episode(ep, str(path), dims)
     m = _NAME.search(path.name)
     if m and int(m.group(2)) != len(ep["observation"]) - 1:

@@ -148,6 +148,13 @@ def sessions(run_dir) -> list[dict]:
     return json.loads(path.read_text())["sessions"] if path.exists() else []
 
 
+def run_seed(run_dir, seed: int) -> int:
+    """The seed a run in `run_dir` trains with: the one its run.json records (a resume keeps
+    it), else `seed` for a fresh run."""
+    path = Path(run_dir) / "run.json"
+    return int(json.loads(path.read_text()).get("seed", seed)) if path.exists() else int(seed)
+
+
 def stopped_before_checkpoint(run) -> bool:
     """Whether `run.run_dir` holds this run stopped before its first checkpoint, which a fresh
     start replays step for step: its run.json has the same task and seed and only sessions

@@ -122,6 +122,12 @@ def fit(
     model_config = trained_config(policy)
     if run_dir is not None and resume:
         check_same_config(run_dir, model_config, default_config(policy))  # before the weights are overwritten
+    if run_dir is not None and not resume and holds_a_run(run_dir):
+        raise ValueError(
+            f"{run_dir} holds another run's checkpoints or snapshots; resume=False starts a new run, whose "
+            "files would mix with them (and checkpoint retention would keep theirs): give an empty run_dir, "
+            "or remove that run first"
+        )
     if run_dir is not None and rank == 0 and run_dir.is_dir():
         remove_stale_temporaries(run_dir)
 
@@ -129,6 +135,11 @@ def fit(
         lacking = [k for k in ("history", "log_accum", "wall_time_s", "train_args") if k not in meta]
         if lacking:
             raise ValueError(f"the checkpoint at step {meta['step']} in {run_dir} lacks {lacking}; not a fit run's")
+        if int(meta["step"]) > cfg.steps:  # its weights are not a `steps`-step model, whatever a card would say
+            raise ValueError(
+                f"{run_dir} is at step {meta['step']}, past steps={cfg.steps}: nothing to train, and its "
+                f"weights are not a {cfg.steps}-step model; pass steps >= {meta['step']}, or another run_dir"
+            )
         trained_on = meta.get("data_fingerprint")
         if trained_on is not None and fingerprint is not None and trained_on != fingerprint and not allow_data_change:
             raise ValueError(
@@ -251,6 +262,17 @@ def fit(
     }
 
 
+def holds_a_run(run_dir) -> bool:
+    """Whether `run_dir` holds training state or snapshots of a run."""
+    run_dir = Path(run_dir)
+    snapshots = run_dir / "snapshots"
+    return (
+        (run_dir / STATE_NAME).exists()
+        or bool(checkpoint_steps(run_dir))
+        or (snapshots.is_dir() and any(snapshots.iterdir()))
+    )
+
+
 def training_card(policy, dataset, cfg: TrainConfig, final: dict, fingerprint: str | None) -> str:
     """The model card of `fit`'s final save: what it trained on and from what. A policy
     loaded with `from_pretrained` (pretrain, then finetune) names its source; the source's
@@ -290,6 +312,7 @@ def check_dataset(policy, dataset) -> str | None:
             + (f" ({config.domain})" if getattr(config, "domain", None) else "")
         )
     dataset.check_values()
+    policy.sample_batch(dataset, 1, np.random.default_rng(0))  # episodes too short for its window: now, not at step 1
     return dataset.fingerprint()
 
 
