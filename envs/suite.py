@@ -259,10 +259,12 @@ def resolve_suite(suite: "str | os.PathLike | Suite | None", domain: str, task: 
         if not candidate.exists():
             candidate = BUNDLED_DIR / f"{name}.npz"
         if not candidate.exists():
-            available = [s for s in bundled_suites() if s.endswith(tuple(f"-{kind}-s{i}" for i in range(10)))]
+            available = [s for s in bundled_suites() if s.startswith(f"{domain}-{task}-{kind}-s")]
             raise ValueError(
-                f"no suite {name!r}: it is neither a file nor a bundled suite. Bundled {kind} suites: "
-                f"{available or 'none yet'}. Build one with `maskdp-zoo suites` and pass suite=<path>."
+                f"no suite {name!r}: it is neither a file nor a bundled suite. Bundled {kind} suites of "
+                f"{domain}-{task}: {available or 'none'}. Build more with `maskdp-zoo suites --task "
+                f"{domain}-{task} --seeds ...`, then pass a file as suite=<path> (Python) or their folder "
+                "as --suite-dir (maskdp-zoo eval)."
             )
         loaded = load_suite(candidate)
     if loaded.kind != kind or (loaded.domain, loaded.task) != (domain, task):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from maskdp_zoo.commands.common import positive_int
@@ -77,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _set_threads(args.threads, torch_too=args._torch)
         return int(args._run(args) or 0)
+    except BrokenPipeError:  # the reader went away (`maskdp-zoo list | head -1`): nothing left to say
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - so the interpreter's final flush stays quiet
+        return 1
     except KeyboardInterrupt as err:  # Ctrl-C: one line, and the shell's exit code for SIGINT
         if args.debug:
             raise

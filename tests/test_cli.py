@@ -363,3 +363,52 @@ def test_list_answers_without_importing_torch():
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert "maskdp-walker" in run.stdout
+
+
+def test_eval_json_updates_cards_names_a_folder_by_its_name_and_checks_every_suite_first(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from maskdp_zoo.hub import bundled_dir
+
+    shutil.copytree(bundled_dir() / "goal-mlp-walker", tmp_path / "goal-mlp-walker")
+    monkeypatch.setenv("MASKDP_ZOO_CHECKPOINTS", str(tmp_path))
+    args = ["eval", "--model", "goal-mlp-walker", "--task", "walker-stand", "--seeds", "0", "--limit", "2"]
+    assert main([*args, "--out", str(tmp_path / "out"), "--json", "--update-cards"]) == 0
+    assert "updated" in capsys.readouterr().err
+    assert (tmp_path / "goal-mlp-walker" / "results.json").exists()
+    monkeypatch.chdir(tmp_path)
+    folder = ["eval", "--model", "./goal-mlp-walker/", "--task", "walker-stand", "--seeds", "0", "--limit", "1"]
+    assert main([*folder, "--out", "named"]) == 0
+    assert sorted(p.name for p in (tmp_path / "named").iterdir()) == [
+        "goal-mlp-walker-walker-stand.json",
+        "goal-mlp-walker-walker-stand.md",
+    ]
+    capsys.readouterr()
+    assert main([*args[:-4], "--seeds", "0", "7", "--out", "x"]) == 2
+    err = capsys.readouterr().err
+    assert "no suite walker-stand-goal-s7 in the bundle" in err and "--suite-dir" in err
+    assert main([*args, "--kind", "goal", "goal"]) == 2
+    assert "--kind lists goal more than once" in capsys.readouterr().err
+
+
+def test_benchmark_removes_charts_of_an_earlier_run_and_a_closed_pipe_is_quiet(tmp_path, monkeypatch, capsys):
+    import sys
+
+    from maskdp_zoo.commands.benchmark import stale_charts
+
+    (tmp_path / "single_goal.png").write_bytes(b"old")
+    (tmp_path / "prompt_20_profile.png").write_bytes(b"old")
+    (tmp_path / "mine.png").write_bytes(b"a user's own file")
+    drawn = [tmp_path / "single_goal.png"]
+    assert stale_charts(tmp_path, drawn) == [tmp_path / "prompt_20_profile.png"]
+
+    class ClosedPipe:  # stdout of `maskdp-zoo list | head -1` once head has exited
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            pass
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["list", "--json"]) == 1
+    assert capsys.readouterr().err == ""

@@ -13,7 +13,7 @@ expert's return. Every method gets the same budget. Examples:
 
 from __future__ import annotations
 
-from maskdp_zoo.commands.common import check_writable_dir, nonnegative_int, positive_int
+from maskdp_zoo.commands.common import check_distinct, check_writable_dir, nonnegative_int, positive_int
 
 
 def add_arguments(p):
@@ -66,6 +66,8 @@ def run(args) -> int:
     from maskdp_zoo.zoo.benchmark import run_benchmark
 
     args.seeds = check_seeds(args.seeds)  # distinct: a repeated seed would count its episodes twice
+    for option, values in (("--domain", args.domain), ("--kind", args.kind), ("--horizon", args.horizon)):
+        check_distinct(option, values)
 
     check_writable_dir(args.out, "--out")
     seeds, limit, horizons = ([0], 10, [60]) if args.small else (args.seeds, args.limit, args.horizon)
@@ -84,6 +86,8 @@ def run(args) -> int:
         out / "benchmark_meta.json", json.dumps({k: v for k, v in bench.items() if k != "results"}, indent=2) + "\n"
     )
     charts = [] if args.no_plots else _charts(bench["results"], out)
+    for stale in stale_charts(out, charts):  # an earlier run's charts would sit beside these results
+        stale.unlink()
     print(md.read_text())
     if args.update_cards:
         from maskdp_zoo.zoo.cards import update_cards
@@ -94,6 +98,17 @@ def run(args) -> int:
         print(f"skipped (not in the zoo): {', '.join(bench['missing'])}")
     print(f"wrote {js}, {md}" + "".join(f", {c}" for c in charts))
     return 0
+
+
+CHART_NAMES = ("single_goal*.png", "multi_goal*.png", "prompt_*.png")  # what `plots.all_charts` draws
+
+
+def stale_charts(out, drawn: list) -> list:
+    """The charts in `out` that this run did not draw: an earlier run's, of other results."""
+    from pathlib import Path
+
+    kept = {Path(c).resolve() for c in drawn}
+    return [p for pattern in CHART_NAMES for p in sorted(out.glob(pattern)) if p.resolve() not in kept]
 
 
 def _charts(results, out):

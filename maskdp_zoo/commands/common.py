@@ -131,3 +131,11 @@ def check_writable_file(path, option: str) -> Path:
     if why:
         raise ValueError(f"{option} {path}: cannot write there ({why}); expected a file in a folder you can write to")
     return path
+
+
+def check_distinct(option: str, values) -> None:
+    """Refuse a value given twice to a list option (it would run, and count, the same work twice)."""
+    values = list(values or [])
+    twice = sorted({str(v) for v in values if values.count(v) > 1})
+    if twice:
+        raise ValueError(f"{option} lists {', '.join(twice)} more than once; give each value once")

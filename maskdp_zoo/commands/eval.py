@@ -13,9 +13,12 @@ Examples:
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 
 from maskdp_zoo.commands.common import (
     TASK_HELP,
+    check_distinct,
     check_writable_dir,
     nonnegative_int,
     parse_overrides,
@@ -82,6 +85,28 @@ def load_policy(name: str, domain: str, mode: str | None = None, seed: int = 0, 
     return maskdp_zoo.from_pretrained(name, **fields)
 
 
+def check_suites_exist(task: str, kinds, seeds, suite_dir=None) -> None:
+    """Every (kind, seed) suite the call needs, found before any rollout (a missing seed used
+    to fail after the others had run)."""
+    from maskdp_envs.suite import BUNDLED_DIR, suite_name
+
+    domain, _, name = task.partition("-")
+    where = Path(suite_dir) if suite_dir else BUNDLED_DIR
+    lacking = [
+        suite_name(domain, name, k, s)
+        for k in kinds
+        for s in seeds
+        if not (where / f"{suite_name(domain, name, k, s)}.npz").is_file()
+    ]
+    if lacking:
+        have = sorted(p.stem for p in where.glob(f"{domain}-{name}-*.npz")) if where.is_dir() else []
+        raise ValueError(
+            f"no suite {', '.join(lacking)} in {'--suite-dir ' + str(where) if suite_dir else 'the bundle'} "
+            f"(it holds {have or 'none for this task'}); build more with `maskdp-zoo suites --task {task} "
+            "--seeds ...` and pass their folder as --suite-dir"
+        )
+
+
 def seed_runs(task, cache: dict):
     """`eval`'s suite runs of one task, in order, yielding ((evaluation, seed), result); `cache`
     keeps the loaded model of the process running them (`maskdp_zoo.workers`)."""
@@ -103,6 +128,8 @@ def run(args) -> int:
     from maskdp_zoo.workers import run_tasks
 
     args.seeds = check_seeds(args.seeds)  # distinct: a repeated seed would count its episodes twice
+    check_distinct("--kind", args.kind)
+    check_distinct("--horizon", args.horizon)
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -119,6 +146,7 @@ def run(args) -> int:
                 + (f" with --suite-dir {args.suite_dir}" if args.suite_dir else "")
             )
     check_writable_dir(args.out, "--out")
+    check_suites_exist(f"{domain}-{task}", args.kind, args.seeds, args.suite_dir)  # before any rollout
     if args.jobs > 1:  # a bad name or field fails here, before any worker starts
         load_policy(args.model, domain, args.mode, overrides=overrides)
     model = (args.model, domain, args.mode, overrides)
@@ -143,15 +171,28 @@ def run(args) -> int:
         results.append(
             {**r, "method": method, "model": args.model, **({"suite_dir": args.suite_dir} if args.suite_dir else {})}
         )
-    js, md = write(results, args.out, stem=f"{args.model.replace('/', '_')}-{domain}-{task}")
-    if args.json:
-        print(js.read_text().strip())
-        return 0
-    print(markdown(results))
-    print(f"wrote {js} and {md}")
+    js, md = write(results, args.out, stem=f"{output_stem(args.model)}-{domain}-{task}")
+    cards = []
     if args.update_cards:
         from maskdp_zoo.zoo.cards import update_cards
 
-        for card in update_cards(results, "maskdp-zoo " + " ".join(args._argv)):
-            print(f"updated {card}")
+        cards = update_cards(results, "maskdp-zoo " + " ".join(args._argv))
+    if args.json:  # machine output only on stdout; what else was written goes to stderr
+        print(js.read_text().strip())
+        for card in cards:
+            print(f"updated {card}", file=sys.stderr)
+        return 0
+    print(markdown(results))
+    print(f"wrote {js} and {md}")
+    for card in cards:
+        print(f"updated {card}")
     return 0
+
+
+def output_stem(model: str) -> str:
+    """The results' file name for `--model`: a bundled or hub name with '/' as '_', a local
+    folder by its own name (`./maskdp-walker/` gives `maskdp-walker`)."""
+    path = Path(model)
+    if path.is_dir():
+        return path.resolve().name
+    return model.replace("/", "_")
