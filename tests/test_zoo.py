@@ -477,3 +477,13 @@ def test_models_of_other_pretraining_data_carry_it_and_their_size_in_the_name():
     assert small.encoder_depth + small.decoder_depth == 3 and large.encoder_depth + large.decoder_depth == 5
     assert (preset("goal-gpt", "zoo").depth, preset("goal-gpt", "large").depth) == (3, 5)
     assert large.acting == small.acting and large.width == small.width
+
+
+def test_a_missing_domain_lists_only_the_models_its_kinds_use_and_unscored_horizons_get_no_chart(tmp_path):
+    from maskdp_zoo.evaluation.plots import all_charts
+    from maskdp_zoo.zoo.benchmark import plan
+
+    _, missing = plan(("cheetah",), ("goal",), (60,), {"maskdp-walker"})
+    assert missing == ["goal-gpt-cheetah", "goal-mlp-cheetah", "maskdp-cheetah"]  # no gpt-cheetah: goal only
+    unscored = {"kind": "prompt", "horizon": 30, "task": "walker-walk", "method": "m", "summary": {"return": {}}}
+    assert all_charts([unscored], tmp_path) == [] and not list(tmp_path.glob("*.png"))

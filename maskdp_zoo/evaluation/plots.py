@@ -138,7 +138,7 @@ def all_charts(results: list[dict], out_dir: str | Path) -> list[Path]:
     ):
         extra.append(interval_chart(results, kind, out_dir / f"{stem}_intervals.png", "IQM distance (95% CI)"))
         extra.append(profile_chart(results, kind, out_dir / f"{stem}_profile.png", label, lower))
-    for h in sorted({r["horizon"] for r in results if r["kind"] == "prompt"}):
+    for h in _scored_horizons(results):
         extra.append(
             interval_chart(results, "prompt", out_dir / f"prompt_{h}_intervals.png", "IQM return ratio", horizon=h)
         )
@@ -146,6 +146,11 @@ def all_charts(results: list[dict], out_dir: str | Path) -> list[Path]:
             profile_chart(results, "prompt", out_dir / f"prompt_{h}_profile.png", "return ratio τ", False, horizon=h)
         )
     return _bars(results, out_dir) + [p for p in extra if p is not None]
+
+
+def _scored_horizons(results: list[dict]) -> list[int]:
+    """The prompt horizons with a return ratio to chart (none without expert references)."""
+    return sorted({r["horizon"] for r in results if r["kind"] == "prompt" and "ratio" in r["summary"]})
 
 
 def _bars(results: list[dict], out_dir: Path) -> list[Path]:
@@ -167,7 +172,7 @@ def _bars(results: list[dict], out_dir: Path) -> list[Path]:
             "Multi-goal reaching",
         ),
     ]
-    for h in sorted({r["horizon"] for r in results if r["kind"] == "prompt"}):
+    for h in _scored_horizons(results):
         made.append(
             bar_chart(
                 results,

@@ -43,8 +43,9 @@ def plan(domains, kinds, horizons, available) -> tuple[list[tuple], list[str]]:
     models they would need that are not bundled."""
     jobs, missing = [], []
     for domain in domains:
-        if not any(f"{m}-{domain}" in available for m, _ in GOAL_METHODS + PROMPT_METHODS if m != "random"):
-            missing += [f"{m}-{domain}" for m in ("maskdp", "goal-mlp", "goal-gpt", "gpt")]
+        needed = [m for k in kinds for m, _ in (PROMPT_METHODS if k == "prompt" else GOAL_METHODS) if m != "random"]
+        if not any(f"{m}-{domain}" in available for m in needed):
+            missing += [f"{m}-{domain}" for m in dict.fromkeys(needed)]  # only what the kinds asked for use
             continue
         for kind in kinds:
             for model_type, mode in PROMPT_METHODS if kind == "prompt" else GOAL_METHODS:
