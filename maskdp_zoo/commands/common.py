@@ -139,3 +139,13 @@ def check_distinct(option: str, values) -> None:
     twice = sorted({str(v) for v in values if values.count(v) > 1})
     if twice:
         raise ValueError(f"{option} lists {', '.join(twice)} more than once; give each value once")
+
+
+def bundled_models_in(paths) -> list[str]:
+    """The names of the bundled models (folders of `checkpoints/` with a config.json) that
+    `paths` point at: what an export there would replace."""
+    from maskdp_zoo.hub import bundled_dir
+
+    bundled = bundled_dir().resolve()
+    targets = [Path(p).resolve() for p in paths]
+    return [t.name for t in targets if (t == bundled or bundled in t.parents) and (t / "config.json").exists()]

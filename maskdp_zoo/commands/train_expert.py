@@ -226,14 +226,12 @@ def run(args) -> int:
 def check_not_bundled(export_dir, allowed: bool) -> None:
     """Refuse to train into a bundled expert's folder unless --overwrite-bundled says so: the
     periodic exports would replace the expert every dataset is rebuilt from."""
-    from pathlib import Path
+    from maskdp_zoo.commands.common import bundled_models_in
 
-    from maskdp_zoo.hub import bundled_dir
-
-    target, bundled = Path(export_dir).resolve(), bundled_dir().resolve()
-    if not allowed and (target == bundled or bundled in target.parents) and (target / "config.json").exists():
+    replaced = [] if allowed else bundled_models_in([export_dir])
+    if replaced:
         raise ValueError(
-            f"--export-dir {export_dir} is the bundled expert {target.name}, which training would replace; "
+            f"--export-dir {export_dir} is the bundled expert {replaced[0]}, which training would replace; "
             "pass another --export-dir, or --overwrite-bundled to retrain the bundled one"
         )
 

@@ -141,11 +141,10 @@ def run(args) -> int:
         ),
     )
     if args.export_root is None and not args.overwrite_bundled:
+        from maskdp_zoo.commands.common import bundled_models_in
         from maskdp_zoo.zoo.train import zoo_name
 
-        there = [
-            n for m in args.model if (bundled_dir() / (n := zoo_name(m, args.domain, args.data, args.scale))).is_dir()
-        ]
+        there = bundled_models_in(bundled_dir() / zoo_name(m, args.domain, args.data, args.scale) for m in args.model)
         if there:
             raise SystemExit(
                 f"without --export-root the export replaces the bundled {', '.join(there)}; pass --export-root DIR, "

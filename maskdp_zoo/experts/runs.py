@@ -15,7 +15,7 @@ import torch
 from maskdp_envs.tasks import task_spec
 from maskdp_zoo.experts.export import Exporter
 from maskdp_zoo.experts.td3 import TD3Agent, TD3Config
-from maskdp_zoo.fileio import atomic_write_text, cut_csv, read_csv
+from maskdp_zoo.fileio import atomic_write_text, cut_csv, read_csv, read_json_record
 from maskdp_zoo.training.checkpoint import read_training_state, remove_stale_temporaries, save_state
 
 CHECKPOINT_FORMAT = 1
@@ -142,17 +142,20 @@ def start(run, overrides: dict, exporter: Exporter, log) -> tuple[RunState, dict
     return state, meta
 
 
+def run_record(run_dir) -> dict:
+    """The run's run.json: its task, seed and sessions ({} if it has none yet)."""
+    return read_json_record(Path(run_dir) / "run.json", "the run's sessions")
+
+
 def sessions(run_dir) -> list[dict]:
     """The sessions run.json records (none if it is missing)."""
-    path = Path(run_dir) / "run.json"
-    return json.loads(path.read_text())["sessions"] if path.exists() else []
+    return run_record(run_dir).get("sessions", [])
 
 
 def run_seed(run_dir, seed: int) -> int:
     """The seed a run in `run_dir` trains with: the one its run.json records (a resume keeps
     it), else `seed` for a fresh run."""
-    path = Path(run_dir) / "run.json"
-    return int(json.loads(path.read_text()).get("seed", seed)) if path.exists() else int(seed)
+    return int(run_record(run_dir).get("seed", seed))
 
 
 def stopped_before_checkpoint(run) -> bool:
@@ -161,10 +164,9 @@ def stopped_before_checkpoint(run) -> bool:
     that started at step 0, and its logs end before `run.checkpoint_every` (logs past it mean
     checkpoints that are gone, not a run that never made one)."""
     run_dir = Path(run.run_dir)
-    path = run_dir / "run.json"
-    if not path.exists():
+    info = run_record(run_dir)
+    if not info:
         return False
-    info = json.loads(path.read_text())
     if (info.get("domain"), info.get("task"), info.get("seed")) != (run.domain, run.task, run.seed):
         return False
     if any(int(s.get("start_step", 0)) != 0 for s in info.get("sessions", [])):
@@ -190,11 +192,7 @@ def already_done(run, state: RunState, meta: dict | None, log) -> bool:
 def record_session(run, state: RunState) -> str:
     """Append this session to run.json; returns the run's first command (for the card)."""
     path = Path(run.run_dir) / "run.json"
-    info = (
-        json.loads(path.read_text())
-        if path.exists()
-        else {"domain": run.domain, "task": run.task, "seed": state.seed, "sessions": []}
-    )
+    info = run_record(run.run_dir) or {"domain": run.domain, "task": run.task, "seed": state.seed, "sessions": []}
     info["sessions"].append(
         {
             "start_step": state.step,

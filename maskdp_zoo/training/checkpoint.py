@@ -104,6 +104,17 @@ def checkpoint_steps(run_dir) -> list[int]:
     return sorted(int(m.group(1)) for p in Path(run_dir).glob("checkpoint-*.json") if (m := _STEP_FILE.match(p.name)))
 
 
+def holds_a_run(run_dir) -> bool:
+    """Whether `run_dir` holds training state or snapshots of a run."""
+    run_dir = Path(run_dir)
+    snapshots = run_dir / "snapshots"
+    return (
+        (run_dir / STATE_NAME).exists()
+        or bool(checkpoint_steps(run_dir))
+        or (snapshots.is_dir() and any(snapshots.iterdir()))
+    )
+
+
 def remove_stale_temporaries(run_dir) -> list[Path]:
     """Delete the temporary files a crash mid-write left in `run_dir` (``.<name>.<random>.tmp``)."""
     stale = [p for p in Path(run_dir).glob(".*.tmp") if p.is_file()]

@@ -21,6 +21,7 @@ from maskdp_zoo.threads import runs_on_threads
 from maskdp_zoo.training.checkpoint import (
     STATE_NAME,
     checkpoint_steps,
+    holds_a_run,
     load_training_state,
     remove_stale_temporaries,
     save_training_state,
@@ -260,17 +261,6 @@ def fit(
         "step": step,
         "run_dir": str(run_dir) if run_dir is not None else None,
     }
-
-
-def holds_a_run(run_dir) -> bool:
-    """Whether `run_dir` holds training state or snapshots of a run."""
-    run_dir = Path(run_dir)
-    snapshots = run_dir / "snapshots"
-    return (
-        (run_dir / STATE_NAME).exists()
-        or bool(checkpoint_steps(run_dir))
-        or (snapshots.is_dir() and any(snapshots.iterdir()))
-    )
 
 
 def training_card(policy, dataset, cfg: TrainConfig, final: dict, fingerprint: str | None) -> str:
